@@ -1,0 +1,18 @@
+//! The pure core of mmplace: bytes in, values out.
+//!
+//! - [`config`]: the radar configuration, from TI mmWave `.cfg` files or JSON.
+//! - [`capture`]: DCA1000 raw captures (frame layout, streaming reader and writer, split files,
+//!   recorded UDP packet streams).
+//! - [`heatmap`]: the range–azimuth heatmap of mmPlace, planned once and computed per frame.
+//!
+//! Nothing here opens files, spawns threads, reads clocks or knows about JavaScript, so the
+//! crate builds for `wasm32-unknown-unknown` and `wasm32-wasip1` as well as native targets.
+
+pub mod capture;
+pub mod config;
+pub mod heatmap;
+
+pub use capture::{CaptureError, CaptureReader, CaptureWriter, FrameLayout, RawFrame};
+pub use config::{AdcFormat, ConfigError, IqOrder, LvdsLanes, RadarConfig};
+pub use heatmap::{Heatmap, HeatmapAxes, HeatmapError, HeatmapOptions, HeatmapPlan};
+pub use num_complex::{Complex, Complex32};
