@@ -1,1 +1,40 @@
-fn main() {}
+//! `mmplace`: the command line for heatmaps from radar captures (and, as the project grows,
+//! simulation, training, evaluation and benchmarks). A thin adapter: files, progress bars and
+//! argument parsing live here; every computation lives in the library crates.
+
+mod commands;
+mod output;
+mod radar_input;
+
+use clap::{Parser, Subcommand};
+
+/// Radar place recognition from single-chip mmWave radar IF data.
+#[derive(Debug, Parser)]
+#[command(name = "mmplace", version, about, long_about = None, propagate_version = true)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Range–azimuth heatmaps (paper Eq. 3) from a DCA1000 raw capture.
+    Heatmap(commands::heatmap::HeatmapArgs),
+    /// Read a radar configuration (TI .cfg or JSON) and print it with its derived values.
+    RadarConfig(commands::radar_config::RadarConfigArgs),
+}
+
+fn main() -> std::process::ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Heatmap(args) => commands::heatmap::run(args),
+        Command::RadarConfig(args) => commands::radar_config::run(args),
+    };
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}

@@ -86,24 +86,41 @@ fn validate(img: &HeatmapImage) -> Result<(), VizError> {
     if img.rows == 0 || img.cols == 0 {
         return Err(VizError::Empty { what: "values" });
     }
-    let expected = img.rows.checked_mul(img.cols).unwrap_or(usize::MAX);
+    let expected = img.rows.saturating_mul(img.cols);
     if img.values.len() != expected {
-        return Err(VizError::LengthMismatch { what: "values", expected, actual: img.values.len() });
+        return Err(VizError::LengthMismatch {
+            what: "values",
+            expected,
+            actual: img.values.len(),
+        });
     }
     if img.col_coords.len() != img.cols {
-        return Err(VizError::LengthMismatch { what: "col_coords", expected: img.cols, actual: img.col_coords.len() });
+        return Err(VizError::LengthMismatch {
+            what: "col_coords",
+            expected: img.cols,
+            actual: img.col_coords.len(),
+        });
     }
     if img.row_coords.len() != img.rows {
-        return Err(VizError::LengthMismatch { what: "row_coords", expected: img.rows, actual: img.row_coords.len() });
+        return Err(VizError::LengthMismatch {
+            what: "row_coords",
+            expected: img.rows,
+            actual: img.row_coords.len(),
+        });
     }
     check_coords("col_coords", img.col_coords)?;
     check_coords("row_coords", img.row_coords)?;
     if let Some(index) = img.values.iter().position(|v| !v.is_finite()) {
-        return Err(VizError::NonFinite { what: "values".into(), index });
+        return Err(VizError::NonFinite {
+            what: "values".into(),
+            index,
+        });
     }
     if let ColourScale::Decibel { floor_db } = img.scale {
         if !(floor_db.is_finite() && floor_db < 0.0) {
-            return Err(VizError::InvalidScale(format!("floor_db must be finite and negative, got {floor_db}")));
+            return Err(VizError::InvalidScale(format!(
+                "floor_db must be finite and negative, got {floor_db}"
+            )));
         }
         if let Some(index) = img.values.iter().position(|&v| v < 0.0) {
             return Err(VizError::NegativeMagnitude { index });
@@ -115,12 +132,19 @@ fn validate(img: &HeatmapImage) -> Result<(), VizError> {
 /// Coordinates must be finite and strictly monotonic, or cell edges are undefined.
 fn check_coords(what: &'static str, c: &[f64]) -> Result<(), VizError> {
     if let Some(index) = c.iter().position(|v| !v.is_finite()) {
-        return Err(VizError::NonFinite { what: what.into(), index });
+        return Err(VizError::NonFinite {
+            what: what.into(),
+            index,
+        });
     }
     if c.len() >= 2 {
         let increasing = c[1] > c[0];
         for i in 1..c.len() {
-            let ok = if increasing { c[i] > c[i - 1] } else { c[i] < c[i - 1] };
+            let ok = if increasing {
+                c[i] > c[i - 1]
+            } else {
+                c[i] < c[i - 1]
+            };
             if !ok {
                 return Err(VizError::NotMonotonic { what, index: i });
             }
@@ -159,8 +183,16 @@ fn normalise(img: &HeatmapImage) -> Normalised {
                 // All values equal (e.g. all zero): any span works, keep it 1.
                 hi = lo + 1.0;
             }
-            let t = img.values.iter().map(|&v| (f64::from(v) - lo) / (hi - lo)).collect();
-            Normalised { t, bar: (lo, hi), bar_label: "linear" }
+            let t = img
+                .values
+                .iter()
+                .map(|&v| (f64::from(v) - lo) / (hi - lo))
+                .collect();
+            Normalised {
+                t,
+                bar: (lo, hi),
+                bar_label: "linear",
+            }
         }
         ColourScale::Decibel { floor_db } => {
             let floor = f64::from(floor_db);
@@ -171,11 +203,19 @@ fn normalise(img: &HeatmapImage) -> Normalised {
                 .map(|&v| {
                     let v = f64::from(v);
                     // Zero (or an all-zero image) is "no return": the floor.
-                    let db = if v > 0.0 && max > 0.0 { 20.0 * (v / max).log10() } else { floor };
+                    let db = if v > 0.0 && max > 0.0 {
+                        20.0 * (v / max).log10()
+                    } else {
+                        floor
+                    };
                     (db.clamp(floor, 0.0) - floor) / -floor
                 })
                 .collect();
-            Normalised { t, bar: (floor, 0.0), bar_label: "dB re max" }
+            Normalised {
+                t,
+                bar: (floor, 0.0),
+                bar_label: "dB re max",
+            }
         }
     }
 }
@@ -186,7 +226,11 @@ fn sorted((a, b): (f64, f64)) -> (f64, f64) {
 
 /// Renders into a canvas (text still queued) and reports where the plot
 /// landed, so tests can look up the pixel of a given cell.
-pub(crate) fn render(img: &HeatmapImage, width: u32, height: u32) -> Result<(Canvas, Frame), VizError> {
+pub(crate) fn render(
+    img: &HeatmapImage,
+    width: u32,
+    height: u32,
+) -> Result<(Canvas, Frame), VizError> {
     validate(img)?;
     let mut c = Canvas::new(width, height)?;
     let s = c.style;
@@ -196,12 +240,25 @@ pub(crate) fn render(img: &HeatmapImage, width: u32, height: u32) -> Result<(Can
     let x_range = sorted((xe[0], xe[xe.len() - 1]));
     let y_range = sorted((ye[0], ye[ye.len() - 1]));
 
-    let mut spec = AxesSpec { title: img.title, x_label: img.col_label, y_label: img.row_label, right_extra: 0 };
+    let mut spec = AxesSpec {
+        title: img.title,
+        x_label: img.col_label,
+        y_label: img.row_label,
+        right_extra: 0,
+    };
     let (top, bottom) = chart::vertical_margins(&c, &spec);
     let plot_h = f64::from(height.saturating_sub(top + bottom));
-    let row_spacing = f64::from(c.line_h()) * 2.5;
-    let y_ticks = nice_ticks(y_range.0, y_range.1, chart::tick_target(plot_h, row_spacing));
-    let bar_ticks = nice_ticks(norm.bar.0, norm.bar.1, chart::tick_target(plot_h, row_spacing));
+    let row_spacing = f64::from(c.line_h()) * 3.0;
+    let y_ticks = nice_ticks(
+        y_range.0,
+        y_range.1,
+        chart::tick_target(plot_h, row_spacing),
+    );
+    let bar_ticks = nice_ticks(
+        norm.bar.0,
+        norm.bar.1,
+        chart::tick_target(plot_h, row_spacing),
+    );
 
     // Colour bar to the right: gap, bar, ticks, tick labels, rotated label.
     let bar_w = (s.base * 1.2) as u32;
@@ -216,14 +273,21 @@ pub(crate) fn render(img: &HeatmapImage, width: u32, height: u32) -> Result<(Can
     let m = chart::margins_for(&c, &spec, &y_ticks);
     chart::check_plot_area(&c, m)?;
     let frame = chart::frame_of(&c, m, x_range, y_range);
-    let x_ticks = nice_ticks(x_range.0, x_range.1, chart::tick_target(frame.span_px().0, f64::from(s.base) * 6.0));
+    let x_ticks = nice_ticks(
+        x_range.0,
+        x_range.1,
+        chart::tick_target(frame.span_px().0, f64::from(s.base) * 6.0),
+    );
 
     c.paint(|c, root| {
         let mut ch = chart::build_chart(root, m, x_range.0..x_range.1, y_range.0..y_range.1)?;
         let cells = (0..img.rows).flat_map(|r| (0..img.cols).map(move |col| (r, col)));
         ch.draw_series(cells.map(|(r, col)| {
             let (cr, cg, cb) = viridis(norm.t[r * img.cols + col]);
-            Rectangle::new([(xe[col], ye[r]), (xe[col + 1], ye[r + 1])], RGBColor(cr, cg, cb).filled())
+            Rectangle::new(
+                [(xe[col], ye[r]), (xe[col + 1], ye[r + 1])],
+                RGBColor(cr, cg, cb).filled(),
+            )
         }))
         .map_err(backend_err)?;
         chart::draw_axes(c, root, &frame, &spec, &x_ticks, &y_ticks)?;
@@ -232,23 +296,52 @@ pub(crate) fn render(img: &HeatmapImage, width: u32, height: u32) -> Result<(Can
         let x0 = frame.right + bar_gap as i32;
         let x1 = x0 + bar_w as i32;
         let (bar_top, bar_bot) = (frame.top, frame.bottom);
-        let span = f64::from(bar_bot - bar_top);
-        for y in bar_top..=bar_bot {
-            let (cr, cg, cb) = viridis(f64::from(bar_bot - y) / span);
-            root.draw(&Rectangle::new([(x0, y), (x1, y + 1)], RGBColor(cr, cg, cb).filled()))
-                .map_err(backend_err)?;
+        // Gradient inside the outline, so neither end colour is hidden by it.
+        let (in_top, in_bot) = (bar_top + 1, bar_bot - 1);
+        let span = f64::from(in_bot - in_top);
+        for y in in_top..=in_bot {
+            let (cr, cg, cb) = viridis(f64::from(in_bot - y) / span);
+            root.draw(&Rectangle::new(
+                [(x0, y), (x1, y + 1)],
+                RGBColor(cr, cg, cb).filled(),
+            ))
+            .map_err(backend_err)?;
         }
-        let outline = vec![(x0, bar_top), (x1, bar_top), (x1, bar_bot), (x0, bar_bot), (x0, bar_top)];
-        root.draw(&PathElement::new(outline, BLACK)).map_err(backend_err)?;
+        let outline = vec![
+            (x0, bar_top),
+            (x1, bar_top),
+            (x1, bar_bot),
+            (x0, bar_bot),
+            (x0, bar_top),
+        ];
+        root.draw(&PathElement::new(outline, BLACK))
+            .map_err(backend_err)?;
         let tl = s.tick_len as i32;
         for t in &bar_ticks {
             let f = (t.value - norm.bar.0) / (norm.bar.1 - norm.bar.0);
-            let y = bar_bot - (f * span).round() as i32;
-            root.draw(&PathElement::new(vec![(x1, y), (x1 + tl, y)], BLACK)).map_err(backend_err)?;
-            c.text(&t.label, s.base, x1 + tl + s.gap as i32, y, HAlign::Left, VAlign::Centre, false);
+            let y = in_bot - (f * span).round() as i32;
+            root.draw(&PathElement::new(vec![(x1, y), (x1 + tl, y)], BLACK))
+                .map_err(backend_err)?;
+            c.text(
+                &t.label,
+                s.base,
+                x1 + tl + s.gap as i32,
+                y,
+                HAlign::Left,
+                VAlign::Centre,
+                false,
+            );
         }
         let label_x = c.width as i32 - s.pad as i32;
-        c.text(norm.bar_label, s.base, label_x, (bar_top + bar_bot) / 2, HAlign::Right, VAlign::Centre, true);
+        c.text(
+            norm.bar_label,
+            s.base,
+            label_x,
+            (bar_top + bar_bot) / 2,
+            HAlign::Right,
+            VAlign::Centre,
+            true,
+        );
         Ok(())
     })?;
     Ok((c, frame))
@@ -260,7 +353,13 @@ mod tests {
     use crate::colour::{BOTTOM, TOP};
     use crate::test_util::{decode_png, pixel};
 
-    fn image<'a>(values: &'a [f32], rows: usize, cols: usize, cc: &'a [f64], rc: &'a [f64]) -> HeatmapImage<'a> {
+    fn image<'a>(
+        values: &'a [f32],
+        rows: usize,
+        cols: usize,
+        cc: &'a [f64],
+        rc: &'a [f64],
+    ) -> HeatmapImage<'a> {
         HeatmapImage {
             values,
             rows,
@@ -277,9 +376,18 @@ mod tests {
     #[test]
     fn png_has_requested_size() -> Result<(), VizError> {
         let v = [0.0, 1.0, 2.0, 3.0, 4.0, 5.0];
-        let png = heatmap_png(&image(&v, 2, 3, &[1.0, 2.0, 3.0], &[-10.0, 10.0]), 640, 360)?;
-        let (w, h, _) = decode_png(&png);
+        let img = image(&v, 2, 3, &[1.0, 2.0, 3.0], &[-10.0, 10.0]);
+        let png = heatmap_png(&img, 640, 360)?;
+        let (w, h, rgb) = decode_png(&png);
         assert_eq!((w, h), (640, 360));
+        // The title was rasterised into the band above the plot.
+        let (_, f) = render(&img, 640, 360)?;
+        let dark = (0..f.top).flat_map(|y| (0..640).map(move |x| (x, y)));
+        let dark = dark.filter(|&(x, y)| pixel(&rgb, w, x, y).0 < 80).count();
+        assert!(
+            dark > 30,
+            "title missing: {dark} dark pixels above the plot"
+        );
         Ok(())
     }
 
@@ -297,7 +405,7 @@ mod tests {
         for (w, h) in [(800, 600), (300, 500)] {
             let (canvas, f) = render(&image(&v, rows, cols, &cc, &rc), w, h)?;
             let at = |x, y| {
-                let (px, py) = f.to_px(x, y);
+                let (px, py) = f.px_of(x, y);
                 pixel(&canvas.rgb, w, px, py)
             };
             assert_eq!(at(5.0, 30.0), TOP, "hot cell at {w}x{h}");
@@ -314,7 +422,7 @@ mod tests {
         let v = [1.0f32, 0.0, 0.0, 0.0];
         // Row 0 has the larger azimuth, so the hot cell belongs at the top.
         let (canvas, f) = render(&image(&v, 2, 2, &[1.0, 2.0], &[45.0, -45.0]), 400, 400)?;
-        let (px, py) = f.to_px(1.0, 45.0);
+        let (px, py) = f.px_of(1.0, 45.0);
         assert!(py < (f.top + f.bottom) / 2);
         assert_eq!(pixel(&canvas.rgb, 400, px, py), TOP);
         Ok(())
@@ -324,7 +432,10 @@ mod tests {
     /// so a point just inside a boundary gets that row's colour.
     #[test]
     fn non_uniform_rows_use_midpoint_edges() -> Result<(), VizError> {
-        let rc: Vec<f64> = [-0.9f64, -0.3, 0.3, 0.9].iter().map(|s| s.asin().to_degrees()).collect();
+        let rc: Vec<f64> = [-0.9f64, -0.3, 0.3, 0.9]
+            .iter()
+            .map(|s| s.asin().to_degrees())
+            .collect();
         assert_eq!(edges(&[0.0, 1.0, 3.0]), vec![-0.5, 0.5, 2.0, 4.0]);
         let v = [0.0f32, 1.0, 0.0, 1.0];
         let (w, h) = (500, 800);
@@ -334,11 +445,11 @@ mod tests {
         let (_, span_y) = f.span_px();
         let du = 3.0 * (f.y.1 - f.y.0) / span_y; // 3 px in data units
         for y in [e[1] + du, e[2] - du] {
-            let (px, py) = f.to_px(10.0, y);
+            let (px, py) = f.px_of(10.0, y);
             assert_eq!(pixel(&canvas.rgb, w, px, py), TOP, "y = {y}");
         }
         for y in [e[1] - du, e[2] + du] {
-            let (px, py) = f.to_px(10.0, y);
+            let (px, py) = f.px_of(10.0, y);
             assert_eq!(pixel(&canvas.rgb, w, px, py), BOTTOM, "y = {y}");
         }
         Ok(())
@@ -352,7 +463,7 @@ mod tests {
         img.scale = ColourScale::Decibel { floor_db: -40.0 };
         let (canvas, f) = render(&img, 600, 300)?;
         let at = |x| {
-            let (px, py) = f.to_px(x, 0.0);
+            let (px, py) = f.px_of(x, 0.0);
             pixel(&canvas.rgb, 600, px, py)
         };
         assert_eq!(at(1.0), TOP);
@@ -368,7 +479,8 @@ mod tests {
         let v = [0.5f32; 4];
         let (canvas, f) = render(&image(&v, 2, 2, &[1.0, 2.0], &[1.0, 2.0]), 600, 400)?;
         let right_of_plot = |col: (u8, u8, u8)| {
-            (f.top..=f.bottom).any(|y| (f.right + 1..600).any(|x| pixel(&canvas.rgb, 600, x, y) == col))
+            (f.top..=f.bottom)
+                .any(|y| (f.right + 1..600).any(|x| pixel(&canvas.rgb, 600, x, y) == col))
         };
         assert!(right_of_plot(TOP));
         assert!(right_of_plot(BOTTOM));
@@ -379,12 +491,24 @@ mod tests {
     fn nan_is_refused_with_its_index() {
         let v = [0.0, 1.0, f32::NAN, f32::INFINITY];
         let err = heatmap_png(&image(&v, 2, 2, &[1.0, 2.0], &[1.0, 2.0]), 400, 300);
-        assert_eq!(err, Err(VizError::NonFinite { what: "values".into(), index: 2 }));
+        assert_eq!(
+            err,
+            Err(VizError::NonFinite {
+                what: "values".into(),
+                index: 2
+            })
+        );
         let msg = err.err().map(|e| e.to_string()).unwrap_or_default();
         assert!(msg.contains("values[2]"), "{msg}");
         let all_nan = [f32::NAN; 4];
         let err = heatmap_png(&image(&all_nan, 2, 2, &[1.0, 2.0], &[1.0, 2.0]), 400, 300);
-        assert_eq!(err, Err(VizError::NonFinite { what: "values".into(), index: 0 }));
+        assert_eq!(
+            err,
+            Err(VizError::NonFinite {
+                what: "values".into(),
+                index: 0
+            })
+        );
     }
 
     #[test]
@@ -393,24 +517,45 @@ mod tests {
         let r = |img: HeatmapImage| heatmap_png(&img, 400, 300);
         assert_eq!(
             r(image(&v[..5], 2, 3, &[1.0, 2.0, 3.0], &[1.0, 2.0])),
-            Err(VizError::LengthMismatch { what: "values", expected: 6, actual: 5 })
+            Err(VizError::LengthMismatch {
+                what: "values",
+                expected: 6,
+                actual: 5
+            })
         );
         assert_eq!(
             r(image(&v, 2, 3, &[1.0, 2.0], &[1.0, 2.0])),
-            Err(VizError::LengthMismatch { what: "col_coords", expected: 3, actual: 2 })
+            Err(VizError::LengthMismatch {
+                what: "col_coords",
+                expected: 3,
+                actual: 2
+            })
         );
         assert_eq!(
             r(image(&v, 2, 3, &[1.0, 2.0, 3.0], &[1.0])),
-            Err(VizError::LengthMismatch { what: "row_coords", expected: 2, actual: 1 })
+            Err(VizError::LengthMismatch {
+                what: "row_coords",
+                expected: 2,
+                actual: 1
+            })
         );
-        assert_eq!(r(image(&[], 0, 3, &[1.0, 2.0, 3.0], &[])), Err(VizError::Empty { what: "values" }));
+        assert_eq!(
+            r(image(&[], 0, 3, &[1.0, 2.0, 3.0], &[])),
+            Err(VizError::Empty { what: "values" })
+        );
         assert_eq!(
             r(image(&v, 2, 3, &[1.0, 3.0, 2.0], &[1.0, 2.0])),
-            Err(VizError::NotMonotonic { what: "col_coords", index: 2 })
+            Err(VizError::NotMonotonic {
+                what: "col_coords",
+                index: 2
+            })
         );
         assert_eq!(
             r(image(&v, 2, 3, &[1.0, 2.0, 3.0], &[1.0, f64::NAN])),
-            Err(VizError::NonFinite { what: "row_coords".into(), index: 1 })
+            Err(VizError::NonFinite {
+                what: "row_coords".into(),
+                index: 1
+            })
         );
         let neg = [0.0f32, -1.0, 0.0, 0.0, 0.0, 0.0];
         let mut img = image(&neg, 2, 3, &[1.0, 2.0, 3.0], &[1.0, 2.0]);
@@ -420,7 +565,13 @@ mod tests {
         img.scale = ColourScale::Decibel { floor_db: 3.0 };
         assert!(matches!(r(img), Err(VizError::InvalidScale(_))));
         let ok = image(&v, 2, 3, &[1.0, 2.0, 3.0], &[1.0, 2.0]);
-        assert_eq!(heatmap_png(&ok, 10, 300), Err(VizError::ImageSize { width: 10, height: 300 }));
+        assert_eq!(
+            heatmap_png(&ok, 10, 300),
+            Err(VizError::ImageSize {
+                width: 10,
+                height: 300
+            })
+        );
         assert!(heatmap_png(&ok, 400, 300).is_ok());
     }
 }

@@ -28,7 +28,7 @@ mod topdown;
 
 pub use heatmap::{ColourScale, HeatmapImage, heatmap_png};
 pub use line::{Series, line_plot_png};
-pub use topdown::{Scatter, Segments, top_down_png};
+pub use topdown::{Scatter, Segment, Segments, top_down_png};
 
 /// Smallest accepted image side, in pixels. Below this the axes, labels and
 /// colour bar leave no room for the data.

@@ -16,13 +16,22 @@ pub(crate) fn decode_png(bytes: &[u8]) -> (u32, u32, Vec<u8>) {
 
 /// RGB of pixel `(x, y)` in a `width`-wide RGB buffer.
 pub(crate) fn pixel(rgb: &[u8], width: u32, x: i32, y: i32) -> (u8, u8, u8) {
-    assert!(x >= 0 && y >= 0 && (x as u32) < width, "pixel ({x}, {y}) outside the image");
+    assert!(
+        x >= 0 && y >= 0 && (x as u32) < width,
+        "pixel ({x}, {y}) outside the image"
+    );
     let i = (y as usize * width as usize + x as usize) * 3;
     (rgb[i], rgb[i + 1], rgb[i + 2])
 }
 
 /// How many pixels inside the rectangle `x0..=x1, y0..=y1` have exactly `colour`.
-pub(crate) fn count_colour(rgb: &[u8], width: u32, (x0, y0): (i32, i32), (x1, y1): (i32, i32), colour: (u8, u8, u8)) -> usize {
+pub(crate) fn count_colour(
+    rgb: &[u8],
+    width: u32,
+    (x0, y0): (i32, i32),
+    (x1, y1): (i32, i32),
+    colour: (u8, u8, u8),
+) -> usize {
     (y0..=y1)
         .flat_map(|y| (x0..=x1).map(move |x| (x, y)))
         .filter(|&(x, y)| pixel(rgb, width, x, y) == colour)

@@ -80,12 +80,6 @@ impl Font {
         (caret.ceil().max(0.0) as u32, h.ceil().max(0.0) as u32)
     }
 
-    /// Size of the box an item occupies once rotated, in pixels.
-    pub(crate) fn box_size(&self, text: &str, size: f32, vertical: bool) -> (u32, u32) {
-        let (w, h) = self.measure(text, size);
-        if vertical { (h, w) } else { (w, h) }
-    }
-
     fn rasterise(&self, text: &str, size: f32) -> Mask {
         let scale = PxScale::from(size);
         let sf = self.font.as_scaled(scale);
@@ -127,7 +121,11 @@ impl Font {
                 continue;
             }
             let mask = self.rasterise(&item.text, item.size);
-            let (bw, bh) = if item.vertical { (mask.h, mask.w) } else { (mask.w, mask.h) };
+            let (bw, bh) = if item.vertical {
+                (mask.h, mask.w)
+            } else {
+                (mask.w, mask.h)
+            };
             let (bw, bh) = (bw as i64, bh as i64);
             let x0 = i64::from(item.x)
                 - match item.h {
@@ -202,7 +200,10 @@ mod tests {
         for (i, p) in rgb.chunks(3).enumerate() {
             if p[0] < 128 {
                 let (x, y) = ((i as u32 % iw) as i32, (i as u32 / iw) as i32);
-                assert!((x - 150).abs() < 40 && (y - 50).abs() < 15, "stray pixel at {x},{y}");
+                assert!(
+                    (x - 150).abs() < 40 && (y - 50).abs() < 15,
+                    "stray pixel at {x},{y}"
+                );
             }
         }
         // Vertical text is taller than wide.
@@ -215,8 +216,14 @@ mod tests {
                 ys.push(i as u32 / iw);
             }
         }
-        let span = |v: &[u32]| v.iter().max().copied().unwrap_or(0) - v.iter().min().copied().unwrap_or(0);
-        assert!(span(&ys) > span(&xs) * 2, "x span {} y span {}", span(&xs), span(&ys));
+        let span =
+            |v: &[u32]| v.iter().max().copied().unwrap_or(0) - v.iter().min().copied().unwrap_or(0);
+        assert!(
+            span(&ys) > span(&xs) * 2,
+            "x span {} y span {}",
+            span(&xs),
+            span(&ys)
+        );
         Ok(())
     }
 }

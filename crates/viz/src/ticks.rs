@@ -15,7 +15,10 @@ pub(crate) fn nice_ticks(lo: f64, hi: f64, target: usize) -> Vec<Tick> {
     let (lo, hi) = if lo <= hi { (lo, hi) } else { (hi, lo) };
     let span = hi - lo;
     if !span.is_finite() || span <= 0.0 {
-        return vec![Tick { value: lo, label: format_value(lo, 0) }];
+        return vec![Tick {
+            value: lo,
+            label: format_value(lo, 0),
+        }];
     }
     let target = target.max(2) as f64;
     let raw = span / target;
@@ -42,7 +45,10 @@ pub(crate) fn nice_ticks(lo: f64, hi: f64, target: usize) -> Vec<Tick> {
     (first..=last)
         .map(|k| {
             let value = k as f64 * step;
-            Tick { value, label: format_value(value, decimals) }
+            Tick {
+                value,
+                label: format_value(value, decimals),
+            }
         })
         .collect()
 }

@@ -1,0 +1,391 @@
+//! `mmplace heatmap`: DCA1000 capture (or recorded packets) → one heatmap per frame.
+
+use std::fs::File;
+use std::io::BufReader;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, ValueEnum};
+use indicatif::{ProgressBar, ProgressStyle};
+use mmplace_core::capture::pcap::for_each_udp_payload;
+use mmplace_core::capture::udp::{DATA_PORT, DatagramReassembler};
+use mmplace_core::heatmap::{Integration, Normalisation, Scale, Window};
+use mmplace_core::{CaptureError, CaptureReader, Complex32, Heatmap, HeatmapOptions, HeatmapPlan, RadarConfig, RawFrame};
+
+use crate::output::{write_bytes, write_npy_f32};
+use crate::radar_input::{RadarConfigInput, open_capture};
+
+/// Output file format.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum Format {
+    /// float32 NumPy array, shape [angle, range].
+    Npy,
+    /// A picture with a colour map and labelled axes, for people.
+    Png,
+}
+
+/// Window over the ADC samples.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum WindowArg {
+    /// None (the paper).
+    None,
+    /// Hann.
+    Hann,
+    /// Blackman.
+    Blackman,
+}
+
+/// Normalisation per frame.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum NormaliseArg {
+    /// Raw FFT magnitudes.
+    None,
+    /// Divide by the frame's maximum (as mmPlace's loader does).
+    Max,
+}
+
+/// Arguments of `mmplace heatmap`.
+#[derive(Debug, Args)]
+pub struct HeatmapArgs {
+    /// DCA1000 raw capture (`.bin`). Repeat for a capture split into several files, in order.
+    #[arg(long, value_name = "FILE", required_unless_present = "packets", conflicts_with = "packets")]
+    capture: Vec<PathBuf>,
+    /// Instead of a `.bin`: DCA1000 UDP data packets recorded as pcap/pcapng (port 4098).
+    #[arg(long, value_name = "FILE.pcap")]
+    packets: Option<PathBuf>,
+    #[command(flatten)]
+    radar: RadarConfigInput,
+    /// Output: a directory (one NNNNN.npy / .png per frame), or a file ending in .npy/.png when one frame is asked for.
+    #[arg(long, value_name = "OUT")]
+    out: PathBuf,
+    /// Frames to convert: `A..B` (B excluded), `A..=B`, `A..`, `..B` or a single index.
+    #[arg(long, value_name = "A..B")]
+    frames: Option<String>,
+    /// Angle bins (the virtual antennas zero-padded; even, ≥ 8).
+    #[arg(long, default_value_t = 64)]
+    angle_bins: usize,
+    /// Range bins kept from the start of the range FFT [default: 768, or all there are if fewer].
+    #[arg(long)]
+    range_bins: Option<usize>,
+    /// Range FFT size [default: ADC samples rounded up to a power of two].
+    #[arg(long)]
+    range_fft_size: Option<usize>,
+    /// Window over the ADC samples.
+    #[arg(long, value_enum, default_value = "none")]
+    window: WindowArg,
+    /// Σ_chirps |·| instead of the paper's |Σ_chirps ·| (ablation).
+    #[arg(long)]
+    non_coherent: bool,
+    /// Subtract each antenna's mean over the samples (DC offset).
+    #[arg(long)]
+    remove_dc: bool,
+    /// Zero this many nearest range bins (TX→RX leakage).
+    #[arg(long, default_value_t = 0)]
+    zero_near_bins: usize,
+    /// Apply the `compRangeBiasAndRxChanPhase` coefficients of the .cfg before the angle FFT.
+    #[arg(long)]
+    phase_calibration: bool,
+    /// Write 20·log10 of the magnitude (dB).
+    #[arg(long)]
+    log: bool,
+    /// Per-frame normalisation.
+    #[arg(long, value_enum, default_value = "none")]
+    normalise: NormaliseArg,
+    /// Output format.
+    #[arg(long, value_enum, default_value = "npy")]
+    format: Format,
+    /// Treat a trailing partial frame as an error instead of a warning.
+    #[arg(long)]
+    strict: bool,
+}
+
+/// Half-open frame range.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FrameRange {
+    pub start: u64,
+    pub end: Option<u64>,
+}
+
+impl FrameRange {
+    /// Parse `A..B`, `A..=B`, `A..`, `..B`, `A`.
+    pub fn parse(text: &str) -> Result<Self> {
+        let num = |s: &str| -> Result<u64> { s.trim().parse::<u64>().with_context(|| format!("`{s}` in --frames {text} is not a frame index")) };
+        let range = if let Some((a, b)) = text.split_once("..=") {
+            FrameRange { start: if a.is_empty() { 0 } else { num(a)? }, end: Some(num(b)? + 1) }
+        } else if let Some((a, b)) = text.split_once("..") {
+            FrameRange {
+                start: if a.is_empty() { 0 } else { num(a)? },
+                end: if b.is_empty() { None } else { Some(num(b)?) },
+            }
+        } else {
+            let a = num(text)?;
+            FrameRange { start: a, end: Some(a + 1) }
+        };
+        if let Some(end) = range.end
+            && end <= range.start
+        {
+            bail!("--frames {text} selects no frame");
+        }
+        Ok(range)
+    }
+
+    fn contains(&self, i: u64) -> bool {
+        i >= self.start && self.end.is_none_or(|e| i < e)
+    }
+}
+
+fn options(args: &HeatmapArgs, config: &RadarConfig, calibration: Option<Vec<Complex32>>) -> HeatmapOptions {
+    let nfft = args.range_fft_size.unwrap_or_else(|| config.adc_samples.next_power_of_two());
+    let range_bins = args.range_bins.unwrap_or_else(|| {
+        let usable = config.usable_range_bins(nfft);
+        if usable < 768 {
+            eprintln!("note: the range FFT gives {usable} bins, fewer than 768: keeping all {usable}");
+        }
+        usable.min(768)
+    });
+    HeatmapOptions {
+        angle_bins: args.angle_bins,
+        range_bins,
+        range_fft_size: args.range_fft_size,
+        window: match args.window {
+            WindowArg::None => Window::None,
+            WindowArg::Hann => Window::Hann,
+            WindowArg::Blackman => Window::Blackman,
+        },
+        integration: if args.non_coherent { Integration::NonCoherent } else { Integration::Coherent },
+        remove_dc: args.remove_dc,
+        zero_near_range_bins: args.zero_near_bins,
+        calibration,
+        scale: if args.log { Scale::Decibel } else { Scale::Linear },
+        normalisation: match args.normalise {
+            NormaliseArg::None => Normalisation::None,
+            NormaliseArg::Max => Normalisation::FrameMax,
+        },
+    }
+}
+
+/// Where each frame goes.
+struct Sink {
+    single_file: Option<PathBuf>,
+    dir: PathBuf,
+    format: Format,
+}
+
+impl Sink {
+    fn new(out: &Path, format: Format, single_frame: bool) -> Result<Self> {
+        let ext = match format {
+            Format::Npy => "npy",
+            Format::Png => "png",
+        };
+        let is_file = out.extension().is_some_and(|e| e.eq_ignore_ascii_case(ext));
+        if is_file && !single_frame {
+            bail!("--out {} names a file, but more than one frame is selected: give a directory, or --frames N", out.display());
+        }
+        if is_file {
+            return Ok(Sink { single_file: Some(out.to_path_buf()), dir: PathBuf::new(), format });
+        }
+        std::fs::create_dir_all(out).with_context(|| format!("cannot create output directory {}", out.display()))?;
+        Ok(Sink { single_file: None, dir: out.to_path_buf(), format })
+    }
+
+    fn write(&self, index: u64, heatmap: &Heatmap, plan: &HeatmapPlan) -> Result<()> {
+        let ext = if self.format == Format::Npy { "npy" } else { "png" };
+        let path = self.single_file.clone().unwrap_or_else(|| self.dir.join(format!("{index:05}.{ext}")));
+        match self.format {
+            Format::Npy => write_npy_f32(&path, &[heatmap.angle_bins as u64, heatmap.range_bins as u64], &heatmap.values),
+            Format::Png => write_bytes(&path, &render_png(index, heatmap, plan)?),
+        }
+    }
+
+    fn write_axes(&self, plan: &HeatmapPlan) -> Result<()> {
+        if self.single_file.is_none() {
+            let axes = serde_json::json!({
+                "layout": "[angle, range]; row 0 = +90° (left), boresight = row angle_bins/2; rows uniform in sin(azimuth)",
+                "range_m": plan.axes().range_m,
+                "azimuth_sin": plan.axes().azimuth_sin,
+                "azimuth_deg": plan.axes().azimuth_deg(),
+                "options": plan.options(),
+            });
+            write_bytes(&self.dir.join("axes.json"), serde_json::to_string_pretty(&axes)?.as_bytes())?;
+        }
+        Ok(())
+    }
+}
+
+fn render_png(index: u64, heatmap: &Heatmap, plan: &HeatmapPlan) -> Result<Vec<u8>> {
+    let linear: Vec<f32> = if plan.options().scale == Scale::Decibel {
+        heatmap.values.iter().map(|db| 10f32.powf(db / 20.0)).collect()
+    } else {
+        heatmap.values.clone()
+    };
+    let title = format!("frame {index}: range-azimuth heatmap ({}x{})", heatmap.angle_bins, heatmap.range_bins);
+    let image = mmplace_viz::HeatmapImage {
+        values: &linear,
+        rows: heatmap.angle_bins,
+        cols: heatmap.range_bins,
+        col_coords: &plan.axes().range_m,
+        row_coords: &plan.axes().azimuth_deg(),
+        col_label: "range (m)",
+        row_label: "azimuth (deg, + = left)",
+        title: &title,
+        scale: mmplace_viz::ColourScale::Decibel { floor_db: -50.0 },
+    };
+    Ok(mmplace_viz::heatmap_png(&image, 1100, 640)?)
+}
+
+fn progress(len: Option<u64>) -> ProgressBar {
+    let bar = match len {
+        Some(n) => ProgressBar::new(n).with_style(
+            ProgressStyle::with_template("{spinner} heatmaps {bar:40} {pos}/{len} frames  {per_sec}  eta {eta}")
+                .unwrap_or_else(|_| ProgressStyle::default_bar()),
+        ),
+        None => ProgressBar::new_spinner().with_message("heatmaps"),
+    };
+    if len.is_some_and(|n| n <= 1) {
+        bar.set_draw_target(indicatif::ProgressDrawTarget::hidden());
+    }
+    bar
+}
+
+/// Run `mmplace heatmap`.
+pub fn run(args: HeatmapArgs) -> Result<()> {
+    let (config, parsed) = args.radar.load()?;
+    let calibration = if args.phase_calibration {
+        let cal = parsed
+            .as_ref()
+            .and_then(|p| p.calibration.as_ref())
+            .context("--phase-calibration: the radar configuration has no compRangeBiasAndRxChanPhase line")?;
+        Some(cal.coefficients.iter().map(|c| Complex32::new(c.re as f32, c.im as f32)).collect())
+    } else {
+        None
+    };
+    let options = options(&args, &config, calibration);
+    let mut plan = HeatmapPlan::new(&config, &options)?;
+    let selection = args.frames.as_deref().map(FrameRange::parse).transpose()?.unwrap_or(FrameRange { start: 0, end: None });
+    let mut heatmap = plan.new_heatmap();
+
+    match &args.packets {
+        None => {
+            let reader = open_capture(&args.capture)?;
+            let (full, remainder) = plan.layout().frames_in(reader.len());
+            if full == 0 {
+                return Err(CaptureError::NoCompleteFrame { bytes: reader.len(), frame_bytes: config.frame_bytes() }.into());
+            }
+            let end = selection.end.unwrap_or(full);
+            if selection.start >= full || end > full {
+                bail!("--frames asks for frames {}..{end}, the capture has {full} complete frames", selection.start);
+            }
+            let sink = Sink::new(&args.out, args.format, end - selection.start == 1)?;
+            sink.write_axes(&plan)?;
+            let mut reader = CaptureReader::new(reader, &config)?;
+            reader.seek_to_frame(selection.start)?;
+            let mut frame = RawFrame::zeroed(reader.layout());
+            let bar = progress(Some(end - selection.start));
+            while reader.next_index() < end && reader.read_frame(&mut frame)? {
+                plan.compute(&frame, &mut heatmap)?;
+                sink.write(frame.index, &heatmap, &plan)?;
+                bar.inc(1);
+            }
+            bar.finish_and_clear();
+            eprintln!("wrote {} heatmaps ({}×{}) to {}", end - selection.start, options.angle_bins, options.range_bins, args.out.display());
+            if remainder > 0 && end == full {
+                let e = CaptureError::PartialFrame { frame: full, present: remainder as usize, frame_bytes: config.frame_bytes() };
+                if args.strict {
+                    return Err(e.into());
+                }
+                eprintln!("warning: {e}; it was not converted");
+            }
+        }
+        Some(path) => run_packets(path, &args, &config, &mut plan, selection, &mut heatmap)?,
+    }
+    Ok(())
+}
+
+fn run_packets(
+    path: &Path,
+    args: &HeatmapArgs,
+    config: &RadarConfig,
+    plan: &mut HeatmapPlan,
+    selection: FrameRange,
+    heatmap: &mut Heatmap,
+) -> Result<()> {
+    let file = File::open(path).with_context(|| format!("cannot open {}", path.display()))?;
+    let single = selection.end.is_some_and(|e| e - selection.start == 1);
+    let sink = Sink::new(&args.out, args.format, single)?;
+    sink.write_axes(plan)?;
+    let mut reassembler = DatagramReassembler::new(config.frame_bytes());
+    let mut frame = RawFrame::zeroed(plan.layout());
+    let bar = progress(None);
+    let mut written = 0u64;
+    let mut emit = |bytes: &[u8], index: u64, plan: &mut HeatmapPlan| -> Result<()> {
+        if !selection.contains(index) {
+            return Ok(());
+        }
+        let mut reader = CaptureReader::with_layout(bytes, plan.layout().clone());
+        reader.read_frame(&mut frame)?;
+        frame.index = index;
+        plan.compute(&frame, heatmap)?;
+        sink.write(index, heatmap, plan)?;
+        written += 1;
+        bar.inc(1);
+        Ok(())
+    };
+    let mut failure: Option<anyhow::Error> = None;
+    let summary = for_each_udp_payload(BufReader::new(file), DATA_PORT, |d| {
+        reassembler.push(d)?;
+        while let Some(f) = reassembler.pop_frame() {
+            if let Err(e) = emit(&f.bytes, f.index, plan) {
+                failure.get_or_insert(e);
+            }
+        }
+        Ok(())
+    })
+    .with_context(|| format!("reading packets from {}", path.display()))?;
+    if let Some(e) = failure {
+        return Err(e);
+    }
+    let (rest, trailing, stats) = reassembler.finish();
+    for f in rest {
+        emit(&f.bytes, f.index, plan)?;
+    }
+    bar.finish_and_clear();
+    eprintln!(
+        "{} datagrams ({} other packets, {} malformed); {} packets lost, {} late or repeated; {} bytes zero-filled in {} gaps",
+        summary.datagrams,
+        summary.other_packets,
+        summary.malformed_packets,
+        stats.lost_packets,
+        stats.late_or_duplicate_packets,
+        stats.zero_filled_bytes(),
+        stats.gaps.len()
+    );
+    eprintln!("wrote {written} heatmaps to {}", args.out.display());
+    if let Some(t) = trailing {
+        let missing: u64 = t.gaps.iter().map(|g| g.len).sum();
+        let e = CaptureError::PartialFrame { frame: t.index, present: (config.frame_bytes() as u64 - missing) as usize, frame_bytes: config.frame_bytes() };
+        if args.strict {
+            return Err(e.into());
+        }
+        eprintln!("warning: {e}; it was not converted");
+    }
+    if written == 0 {
+        bail!("no complete frame in the selected range was found in {}", path.display());
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::FrameRange;
+
+    #[test]
+    fn frame_ranges() {
+        assert_eq!(FrameRange::parse("3..7").unwrap(), FrameRange { start: 3, end: Some(7) });
+        assert_eq!(FrameRange::parse("3..=7").unwrap(), FrameRange { start: 3, end: Some(8) });
+        assert_eq!(FrameRange::parse("..4").unwrap(), FrameRange { start: 0, end: Some(4) });
+        assert_eq!(FrameRange::parse("5..").unwrap(), FrameRange { start: 5, end: None });
+        assert_eq!(FrameRange::parse("9").unwrap(), FrameRange { start: 9, end: Some(10) });
+        assert!(FrameRange::parse("7..3").is_err());
+        assert!(FrameRange::parse("a..b").is_err());
+    }
+}

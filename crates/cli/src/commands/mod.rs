@@ -1,0 +1,2 @@
+pub mod heatmap;
+pub mod radar_config;

@@ -1,0 +1,95 @@
+//! Opening what users hand us: radar configurations and (possibly split) captures.
+
+use std::fs::File;
+use std::io::BufReader;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, ValueEnum};
+use mmplace_core::capture::SegmentedReader;
+use mmplace_core::config::ti_cfg::{ParsedCfg, parse_ti_cfg_with_lanes};
+use mmplace_core::{IqOrder, LvdsLanes, RadarConfig};
+
+/// I/Q word order on the command line.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum IqArg {
+    /// I0 I1 Q0 Q1 (mmWave Studio).
+    IFirst,
+    /// Q0 Q1 I0 I1 (mmWave SDK LVDS streaming).
+    QFirst,
+}
+
+/// Lane layout on the command line.
+#[derive(Debug, Clone, Copy, ValueEnum)]
+pub enum LanesArg {
+    /// xWR16xx / xWR18xx (AWR1642).
+    #[value(name = "2")]
+    Two,
+    /// xWR12xx / xWR14xx.
+    #[value(name = "4")]
+    Four,
+}
+
+/// How to read the radar configuration.
+#[derive(Debug, Args)]
+pub struct RadarConfigInput {
+    /// Radar configuration: a TI mmWave CLI `.cfg` file, or the JSON form (`.json`).
+    #[arg(long = "radar-config", value_name = "FILE")]
+    pub path: PathBuf,
+    /// Override the I/Q order the configuration implies.
+    #[arg(long, value_enum)]
+    pub iq: Option<IqArg>,
+    /// LVDS lanes the capture was recorded with (not stated in .cfg files).
+    #[arg(long, value_enum, default_value = "2")]
+    pub lanes: LanesArg,
+}
+
+impl RadarConfigInput {
+    /// The configuration with overrides applied, and what the `.cfg` reader found besides.
+    pub fn load(&self) -> Result<(RadarConfig, Option<ParsedCfg>)> {
+        let text = std::fs::read_to_string(&self.path)
+            .with_context(|| format!("cannot read radar configuration {}", self.path.display()))?;
+        let lanes = match self.lanes {
+            LanesArg::Two => LvdsLanes::Two,
+            LanesArg::Four => LvdsLanes::Four,
+        };
+        let (mut config, parsed) = if self.path.extension().is_some_and(|e| e.eq_ignore_ascii_case("json")) {
+            let mut c = RadarConfig::from_json(&text).with_context(|| format!("in {}", self.path.display()))?;
+            c.lanes = lanes;
+            (c, None)
+        } else {
+            let parsed = parse_ti_cfg_with_lanes(&text, lanes).with_context(|| format!("in {}", self.path.display()))?;
+            for note in &parsed.assumptions {
+                eprintln!("note: {}: {note}", self.path.display());
+            }
+            (parsed.config.clone(), Some(parsed))
+        };
+        if let Some(iq) = self.iq {
+            config.iq_order = match iq {
+                IqArg::IFirst => IqOrder::IFirst,
+                IqArg::QFirst => IqOrder::QFirst,
+            };
+        }
+        config.validate().with_context(|| format!("in {}", self.path.display()))?;
+        Ok((config, parsed))
+    }
+}
+
+/// The parts of a capture, opened and joined in the order given.
+pub fn open_capture(paths: &[PathBuf]) -> Result<SegmentedReader<BufReader<File>>> {
+    if paths.is_empty() {
+        bail!("no capture file given");
+    }
+    let mut parts = Vec::with_capacity(paths.len());
+    for p in paths {
+        parts.push(open_part(p)?);
+    }
+    Ok(SegmentedReader::new(parts))
+}
+
+fn open_part(path: &Path) -> Result<(BufReader<File>, u64)> {
+    let file = File::open(path).with_context(|| format!("cannot open capture {}", path.display()))?;
+    let len = file.metadata().with_context(|| format!("cannot stat {}", path.display()))?.len();
+    // Large buffer: frames are megabytes and are read sequentially.
+    Ok((BufReader::with_capacity(1 << 20, file), len))
+}

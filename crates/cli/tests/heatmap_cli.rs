@@ -1,0 +1,233 @@
+//! `mmplace heatmap` end to end on a capture synthesised by an independent Python script
+//! (`scripts/make_point_target_fixture.py`), plus the ways users get it wrong.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn fixture(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/fixtures").join(name)
+}
+
+fn mmplace(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_mmplace")).args(args).output().expect("binary runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn read_npy(path: &Path) -> (Vec<u64>, Vec<f32>) {
+    let bytes = std::fs::read(path).unwrap();
+    let npy = npyz::NpyFile::new(&bytes[..]).unwrap();
+    let shape = npy.shape().to_vec();
+    assert_eq!(npy.order(), npyz::Order::C);
+    (shape, npy.into_vec::<f32>().unwrap())
+}
+
+struct Target {
+    row: f64,
+    column: f64,
+}
+
+/// Where the Python generator says each target must appear.
+fn targets() -> Vec<Target> {
+    let text = std::fs::read_to_string(fixture("point_targets.json")).unwrap();
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    v["targets"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| Target { row: t["row"].as_f64().unwrap(), column: t["column"].as_f64().unwrap() })
+        .collect()
+}
+
+fn assert_targets_peak(values: &[f32], cols: usize) {
+    let mut sorted = values.to_vec();
+    sorted.sort_by(f32::total_cmp);
+    let median = sorted[sorted.len() / 2];
+    for t in targets() {
+        let (r0, c0) = (t.row.round() as i64, t.column.round() as i64);
+        let mut best = (0i64, 0i64, f32::MIN);
+        for r in (r0 - 3).max(0)..=(r0 + 3).min(63) {
+            for c in (c0 - 3).max(0)..=(c0 + 3) {
+                let v = values[r as usize * cols + c as usize];
+                if v > best.2 {
+                    best = (r, c, v);
+                }
+            }
+        }
+        assert!(
+            (best.0 as f64 - t.row).abs() <= 1.0 && (best.1 as f64 - t.column).abs() <= 1.0,
+            "local peak at ({}, {}), target at ({:.1}, {:.1})",
+            best.0,
+            best.1,
+            t.row,
+            t.column
+        );
+        assert!(best.2 > 20.0 * median, "target barely above the median");
+    }
+}
+
+fn heatmap_args<'a>(capture: &'a str, cfg: &'a str, out: &'a str) -> Vec<&'a str> {
+    vec!["heatmap", "--capture", capture, "--radar-config", cfg, "--out", out]
+}
+
+#[test]
+fn directory_of_npy_files_with_targets_where_the_formulas_put_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("heatmaps");
+    let (cap, cfg) = (fixture("point_targets.bin"), fixture("point_targets.cfg"));
+    let o = mmplace(&heatmap_args(cap.to_str().unwrap(), cfg.to_str().unwrap(), out.to_str().unwrap()));
+    assert!(o.status.success(), "{}", stderr(&o));
+    for i in 0..4 {
+        let (shape, values) = read_npy(&out.join(format!("{i:05}.npy")));
+        assert_eq!(shape, vec![64, 256]);
+        assert_targets_peak(&values, 256);
+    }
+    assert!(!out.join("00004.npy").exists());
+    let axes: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("axes.json")).unwrap()).unwrap();
+    let spacing = axes["range_m"][1].as_f64().unwrap();
+    assert!((spacing - 0.048_794_345).abs() < 1e-6);
+    assert_eq!(axes["azimuth_sin"][32].as_f64().unwrap(), 0.0);
+}
+
+#[test]
+fn single_frame_to_one_file_and_normalised() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("f2.npy");
+    let (cap, cfg) = (fixture("point_targets.bin"), fixture("point_targets.cfg"));
+    let mut args = heatmap_args(cap.to_str().unwrap(), cfg.to_str().unwrap(), out.to_str().unwrap());
+    args.extend(["--frames", "2", "--normalise", "max", "--range-bins", "200"]);
+    let o = mmplace(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (shape, values) = read_npy(&out);
+    assert_eq!(shape, vec![64, 200]);
+    let max = values.iter().cloned().fold(f32::MIN, f32::max);
+    assert!((max - 1.0).abs() < 1e-6);
+    assert_targets_peak(&values, 200);
+}
+
+#[test]
+fn png_output_decodes() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("pics");
+    let (cap, cfg) = (fixture("point_targets.bin"), fixture("point_targets.cfg"));
+    let mut args = heatmap_args(cap.to_str().unwrap(), cfg.to_str().unwrap(), out.to_str().unwrap());
+    args.extend(["--frames", "1..3", "--format", "png"]);
+    let o = mmplace(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for i in [1, 2] {
+        let file = std::fs::File::open(out.join(format!("{i:05}.png"))).unwrap();
+        let reader = png::Decoder::new(std::io::BufReader::new(file)).read_info().unwrap();
+        assert!(reader.info().width >= 640 && reader.info().height >= 400);
+    }
+    assert!(!out.join("00000.png").exists() && !out.join("00003.png").exists());
+}
+
+#[test]
+fn split_capture_gives_the_same_heatmaps() {
+    let dir = tempfile::tempdir().unwrap();
+    let bytes = std::fs::read(fixture("point_targets.bin")).unwrap();
+    let (a, b) = bytes.split_at(100_001); // mid-chirp, mid-word
+    let (pa, pb) = (dir.path().join("cap_Raw_0.bin"), dir.path().join("cap_Raw_1.bin"));
+    std::fs::write(&pa, a).unwrap();
+    std::fs::write(&pb, b).unwrap();
+    let cfg = fixture("point_targets.cfg");
+    let (whole, split) = (dir.path().join("whole"), dir.path().join("split"));
+    let o = mmplace(&heatmap_args(fixture("point_targets.bin").to_str().unwrap(), cfg.to_str().unwrap(), whole.to_str().unwrap()));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let mut args = heatmap_args(pa.to_str().unwrap(), cfg.to_str().unwrap(), split.to_str().unwrap());
+    args.extend(["--capture", pb.to_str().unwrap()]);
+    let o = mmplace(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for i in 0..4 {
+        let name = format!("{i:05}.npy");
+        assert_eq!(std::fs::read(whole.join(&name)).unwrap(), std::fs::read(split.join(&name)).unwrap());
+    }
+}
+
+#[test]
+fn trailing_partial_frame_is_reported_and_complete_frames_are_kept() {
+    let dir = tempfile::tempdir().unwrap();
+    let bytes = std::fs::read(fixture("point_targets.bin")).unwrap();
+    let cut = dir.path().join("cut.bin");
+    std::fs::write(&cut, &bytes[..65536 * 2 + 5000]).unwrap();
+    let out = dir.path().join("out");
+    let cfg = fixture("point_targets.cfg");
+    let args = heatmap_args(cut.to_str().unwrap(), cfg.to_str().unwrap(), out.to_str().unwrap());
+    let o = mmplace(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("warning: frame 2 is incomplete: the capture ends 5000 bytes into it"), "{}", stderr(&o));
+    assert!(out.join("00001.npy").exists() && !out.join("00002.npy").exists());
+    let strict = mmplace(&[&args[..], &["--strict"]].concat());
+    assert!(!strict.status.success());
+    assert!(out.join("00000.npy").exists() && out.join("00001.npy").exists(), "saved output must survive");
+}
+
+#[test]
+fn bad_input_gives_clear_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = fixture("point_targets.cfg");
+    let cap = fixture("point_targets.bin");
+    let (cfg_s, cap_s) = (cfg.to_str().unwrap(), cap.to_str().unwrap());
+    let out = dir.path().join("o");
+    let out_s = out.to_str().unwrap();
+    let fails_with = |args: Vec<&str>, needle: &str| {
+        let o = mmplace(&args);
+        assert!(!o.status.success(), "{args:?} succeeded");
+        assert!(stderr(&o).contains(needle), "{args:?}: {}", stderr(&o));
+    };
+
+    let empty = dir.path().join("empty.bin");
+    std::fs::write(&empty, b"").unwrap();
+    fails_with(heatmap_args(empty.to_str().unwrap(), cfg_s, out_s), "less than one frame of 65536 bytes");
+
+    let garbage = dir.path().join("bad.cfg");
+    std::fs::write(&garbage, "channelCfg 15 3 0\nprofileCfg 0 77 7 6 60 0 0 sixty 1 256 5000 0 0 30\n").unwrap();
+    fails_with(heatmap_args(cap_s, garbage.to_str().unwrap(), out_s), "line 2: `profileCfg` field 8 (freqSlopeConst)");
+
+    let mut args = heatmap_args(cap_s, cfg_s, out_s);
+    args.extend(["--frames", "3..9"]);
+    fails_with(args, "the capture has 4 complete frames");
+
+    let missing = dir.path().join("missing.bin");
+    fails_with(heatmap_args(missing.to_str().unwrap(), cfg_s, out_s), "cannot open capture");
+
+    let single = dir.path().join("x.npy");
+    fails_with(heatmap_args(cap_s, cfg_s, single.to_str().unwrap()), "more than one frame is selected");
+
+    let mut args = heatmap_args(cap_s, cfg_s, out_s);
+    args.extend(["--angle-bins", "6"]);
+    fails_with(args, "angle bins");
+
+    let mut args = heatmap_args(cap_s, cfg_s, out_s);
+    args.push("--phase-calibration");
+    fails_with(args, "no compRangeBiasAndRxChanPhase");
+}
+
+#[test]
+fn every_command_has_help() {
+    for args in [vec!["--help"], vec!["heatmap", "--help"], vec!["radar-config", "--help"]] {
+        let o = mmplace(&args);
+        assert!(o.status.success());
+        assert!(String::from_utf8_lossy(&o.stdout).contains("Usage"));
+    }
+}
+
+#[test]
+fn radar_config_json_gives_the_same_heatmaps_as_the_cfg() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = mmplace(&["radar-config", "--radar-config", fixture("point_targets.cfg").to_str().unwrap(), "--json"]);
+    assert!(o.status.success());
+    let json = dir.path().join("radar.json");
+    std::fs::write(&json, &o.stdout).unwrap();
+    let (a, b) = (dir.path().join("a.npy"), dir.path().join("b.npy"));
+    let cap = fixture("point_targets.bin");
+    for (cfg, out) in [(fixture("point_targets.cfg"), &a), (json.clone(), &b)] {
+        let mut args = heatmap_args(cap.to_str().unwrap(), cfg.to_str().unwrap(), out.to_str().unwrap());
+        args.extend(["--frames", "0"]);
+        let o = mmplace(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    assert_eq!(std::fs::read(a).unwrap(), std::fs::read(b).unwrap());
+}
