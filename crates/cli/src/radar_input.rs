@@ -58,7 +58,8 @@ impl RadarConfigInput {
             c.lanes = lanes;
             (c, None)
         } else {
-            let parsed = parse_ti_cfg_with_lanes(&text, lanes).with_context(|| format!("in {}", self.path.display()))?;
+            let parsed =
+                parse_ti_cfg_with_lanes(&text, lanes).with_context(|| format!("in {}", self.path.display()))?;
             for note in &parsed.assumptions {
                 eprintln!("note: {}: {note}", self.path.display());
             }

@@ -1,5 +1,6 @@
 //! `mmplace heatmap` end to end on a capture synthesised by an independent Python script
 //! (`scripts/make_point_target_fixture.py`), plus the ways users get it wrong.
+#![allow(clippy::unwrap_used, missing_docs)]
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -134,7 +135,11 @@ fn split_capture_gives_the_same_heatmaps() {
     std::fs::write(&pb, b).unwrap();
     let cfg = fixture("point_targets.cfg");
     let (whole, split) = (dir.path().join("whole"), dir.path().join("split"));
-    let o = mmplace(&heatmap_args(fixture("point_targets.bin").to_str().unwrap(), cfg.to_str().unwrap(), whole.to_str().unwrap()));
+    let o = mmplace(&heatmap_args(
+        fixture("point_targets.bin").to_str().unwrap(),
+        cfg.to_str().unwrap(),
+        whole.to_str().unwrap(),
+    ));
     assert!(o.status.success(), "{}", stderr(&o));
     let mut args = heatmap_args(pa.to_str().unwrap(), cfg.to_str().unwrap(), split.to_str().unwrap());
     args.extend(["--capture", pb.to_str().unwrap()]);
@@ -157,7 +162,11 @@ fn trailing_partial_frame_is_reported_and_complete_frames_are_kept() {
     let args = heatmap_args(cut.to_str().unwrap(), cfg.to_str().unwrap(), out.to_str().unwrap());
     let o = mmplace(&args);
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(stderr(&o).contains("warning: frame 2 is incomplete: the capture ends 5000 bytes into it"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("warning: frame 2 is incomplete: the capture ends 5000 bytes into it"),
+        "{}",
+        stderr(&o)
+    );
     assert!(out.join("00001.npy").exists() && !out.join("00002.npy").exists());
     let strict = mmplace(&[&args[..], &["--strict"]].concat());
     assert!(!strict.status.success());
@@ -230,4 +239,65 @@ fn radar_config_json_gives_the_same_heatmaps_as_the_cfg() {
         assert!(o.status.success(), "{}", stderr(&o));
     }
     assert_eq!(std::fs::read(a).unwrap(), std::fs::read(b).unwrap());
+}
+
+#[test]
+fn recorded_udp_packets_give_the_same_heatmaps_as_the_bin() {
+    use mmplace_core::capture::udp::encode_datagram;
+    use pcap_file::pcap::{PcapHeader, PcapPacket, PcapWriter};
+    let dir = tempfile::tempdir().unwrap();
+    let bytes = std::fs::read(fixture("point_targets.bin")).unwrap();
+    let pcap_path = dir.path().join("capture.pcap");
+    {
+        let file = std::fs::File::create(&pcap_path).unwrap();
+        let header = PcapHeader { datalink: pcap_file::DataLink::ETHERNET, ..PcapHeader::default() };
+        let mut w = PcapWriter::with_header(file, header).unwrap();
+        for (i, chunk) in bytes.chunks(1456).enumerate() {
+            if i == 10 {
+                continue; // one lost packet, inside frame 0 (bytes 14560..16016)
+            }
+            let datagram = encode_datagram(i as u32 + 1, (i * 1456) as u64, chunk);
+            let mut frame = Vec::new();
+            etherparse::PacketBuilder::ethernet2([1; 6], [2; 6])
+                .ipv4([192, 168, 33, 180], [192, 168, 33, 30], 64)
+                .udp(4098, 4098)
+                .write(&mut frame, &datagram)
+                .unwrap();
+            w.write_packet(&PcapPacket::new(std::time::Duration::from_micros(i as u64), frame.len() as u32, &frame))
+                .unwrap();
+        }
+    }
+    let cfg = fixture("point_targets.cfg");
+    let (from_bin, from_pcap) = (dir.path().join("bin"), dir.path().join("pcap"));
+    let o = mmplace(&heatmap_args(
+        fixture("point_targets.bin").to_str().unwrap(),
+        cfg.to_str().unwrap(),
+        from_bin.to_str().unwrap(),
+    ));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = mmplace(&[
+        "heatmap",
+        "--packets",
+        pcap_path.to_str().unwrap(),
+        "--radar-config",
+        cfg.to_str().unwrap(),
+        "--out",
+        from_pcap.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("1 packets lost") && stderr(&o).contains("1456 bytes zero-filled in 1 gaps"),
+        "{}",
+        stderr(&o)
+    );
+    for i in 1..4 {
+        let name = format!("{i:05}.npy");
+        assert_eq!(
+            std::fs::read(from_bin.join(&name)).unwrap(),
+            std::fs::read(from_pcap.join(&name)).unwrap(),
+            "frame {i}"
+        );
+    }
+    // Frame 0 lost a packet: still written (zero-filled), but not identical.
+    assert_ne!(std::fs::read(from_bin.join("00000.npy")).unwrap(), std::fs::read(from_pcap.join("00000.npy")).unwrap());
 }

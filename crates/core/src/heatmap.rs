@@ -221,12 +221,7 @@ impl Heatmap {
     }
     /// (row, column) of the largest value.
     pub fn argmax(&self) -> (usize, usize) {
-        let i = self
-            .values
-            .iter()
-            .enumerate()
-            .max_by(|a, b| a.1.total_cmp(b.1))
-            .map_or(0, |(i, _)| i);
+        let i = self.values.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).map_or(0, |(i, _)| i);
         (i / self.range_bins, i % self.range_bins)
     }
     /// Largest value.
@@ -299,7 +294,9 @@ impl HeatmapPlan {
         }
         let calibration = match &o.calibration {
             None => vec![Complex32::new(1.0, 0.0); v],
-            Some(c) if c.len() != v => return bad(format!("{} calibration coefficients for {v} virtual antennas", c.len())),
+            Some(c) if c.len() != v => {
+                return bad(format!("{} calibration coefficients for {v} virtual antennas", c.len()));
+            }
             Some(c) => {
                 if let Some(index) = c.iter().position(|z| !z.re.is_finite() || !z.im.is_finite()) {
                     return Err(HeatmapError::NotFinite { what: "calibration coefficient", index });
@@ -371,7 +368,12 @@ impl HeatmapPlan {
         }
         let (a, r) = (self.options.angle_bins, self.options.range_bins);
         if out.angle_bins != a || out.range_bins != r || out.values.len() != a * r {
-            return Err(HeatmapError::OutputShape { got_angle: out.angle_bins, got_range: out.range_bins, angle: a, range: r });
+            return Err(HeatmapError::OutputShape {
+                got_angle: out.angle_bins,
+                got_range: out.range_bins,
+                angle: a,
+                range: r,
+            });
         }
         match self.options.integration {
             Integration::Coherent => {
@@ -422,11 +424,8 @@ impl HeatmapPlan {
         for r in 0..rx {
             let v = t * rx + r;
             let src = &self.chirp[r * n..(r + 1) * n];
-            let mean = if self.options.remove_dc {
-                src.iter().sum::<Complex32>() / n as f32
-            } else {
-                Complex32::default()
-            };
+            let mean =
+                if self.options.remove_dc { src.iter().sum::<Complex32>() / n as f32 } else { Complex32::default() };
             let dst = &mut self.range[v * nfft..(v + 1) * nfft];
             for ((d, &s), &w) in dst.iter_mut().zip(src).zip(&self.window) {
                 *d = (s - mean) * w;
@@ -441,11 +440,8 @@ impl HeatmapPlan {
         for r in 0..rx {
             let v = t * rx + r;
             let src = &self.chirp[r * n..(r + 1) * n];
-            let mean = if self.options.remove_dc {
-                src.iter().sum::<Complex32>() / n as f32
-            } else {
-                Complex32::default()
-            };
+            let mean =
+                if self.options.remove_dc { src.iter().sum::<Complex32>() / n as f32 } else { Complex32::default() };
             let dst = &mut self.range[v * nfft..v * nfft + n];
             for ((d, &s), &w) in dst.iter_mut().zip(src).zip(&self.window) {
                 *d += (s - mean) * w;
@@ -456,7 +452,8 @@ impl HeatmapPlan {
     /// Range FFTs, calibration, angle FFTs, magnitude into `out` (`[angle][range]`, fftshifted);
     /// adds to `out` when `accumulate`.
     fn spectra_to(&mut self, out: &mut [f32], accumulate: bool) {
-        let (nfft, a, r, v) = (self.range_fft_size, self.options.angle_bins, self.options.range_bins, self.layout.virtual_antennas());
+        let (nfft, a, r, v) =
+            (self.range_fft_size, self.options.angle_bins, self.options.range_bins, self.layout.virtual_antennas());
         self.range_fft.process_with_scratch(&mut self.range, &mut self.scratch);
         for k in 0..r {
             let row = &mut self.angle[k * a..(k + 1) * a];

@@ -1,12 +1,15 @@
 //! DCA1000 capture reading and writing: round trips, split files, packet streams, bad input.
+#![allow(clippy::unwrap_used, missing_docs)]
 
 mod common;
 
 use common::{Rng, encode_capture, small_config};
+use mmplace_core::capture::SegmentedReader;
 use mmplace_core::capture::pcap::for_each_udp_payload;
 use mmplace_core::capture::udp::{DATA_PORT, DatagramReassembler, encode_datagram};
-use mmplace_core::capture::SegmentedReader;
-use mmplace_core::{CaptureError, CaptureReader, CaptureWriter, Complex, FrameLayout, IqOrder, LvdsLanes, RadarConfig, RawFrame};
+use mmplace_core::{
+    CaptureError, CaptureReader, CaptureWriter, Complex, FrameLayout, IqOrder, LvdsLanes, RadarConfig, RawFrame,
+};
 use std::io::Cursor;
 
 fn random_capture(cfg: &RadarConfig, frames: usize, seed: u64) -> Vec<u8> {
@@ -15,7 +18,8 @@ fn random_capture(cfg: &RadarConfig, frames: usize, seed: u64) -> Vec<u8> {
         .map(|_| ((rng.next_u64() >> 48) as i16, (rng.next_u64() >> 48) as i16))
         .collect();
     encode_capture(cfg, frames, |f, lp, slot, rx, n| {
-        let k = (((f * cfg.loops_per_frame + lp) * cfg.chirp_tx.len() + slot) * cfg.num_rx() + rx) * cfg.adc_samples + n;
+        let k =
+            (((f * cfg.loops_per_frame + lp) * cfg.chirp_tx.len() + slot) * cfg.num_rx() + rx) * cfg.adc_samples + n;
         values[k % values.len()]
     })
 }
@@ -36,9 +40,8 @@ fn reader_decodes_samples_where_the_spec_puts_them() {
         for iq in [IqOrder::IFirst, IqOrder::QFirst] {
             let cfg = RadarConfig { lanes, iq_order: iq, ..small_config() };
             // Each sample encodes its own coordinates, so any misplacement shows.
-            let bytes = encode_capture(&cfg, 2, |f, lp, slot, rx, n| {
-                ((f * 1000 + lp * 100 + slot * 10 + rx) as i16, n as i16)
-            });
+            let bytes =
+                encode_capture(&cfg, 2, |f, lp, slot, rx, n| ((f * 1000 + lp * 100 + slot * 10 + rx) as i16, n as i16));
             let frames = read_all(&cfg, bytes).unwrap();
             assert_eq!(frames.len(), 2);
             let layout = FrameLayout::new(&cfg).unwrap();
@@ -49,7 +52,11 @@ fn reader_decodes_samples_where_the_spec_puts_them() {
                         for rx in 0..4 {
                             for n in [0, 1, 2, 3, 31, 62, 63] {
                                 let s = frame.sample(&layout, lp, slot, rx, n);
-                                assert_eq!(s, Complex::new((f * 1000 + lp * 100 + slot * 10 + rx) as i16, n as i16), "{lanes:?} {iq:?}");
+                                assert_eq!(
+                                    s,
+                                    Complex::new((f * 1000 + lp * 100 + slot * 10 + rx) as i16, n as i16),
+                                    "{lanes:?} {iq:?}"
+                                );
                             }
                         }
                     }
@@ -171,7 +178,7 @@ fn pcap_of(datagrams: &[Vec<u8>], noise_packets: bool) -> Vec<u8> {
             w.write_packet(&PcapPacket::new(t, other.len() as u32, &other)).unwrap();
         }
     }
-    drop(w);
+    let _ = w.into_writer();
     out
 }
 
@@ -179,11 +186,8 @@ fn pcap_of(datagrams: &[Vec<u8>], noise_packets: bool) -> Vec<u8> {
 fn recorded_packet_stream_reassembles_to_the_capture() {
     let cfg = small_config();
     let bytes = random_capture(&cfg, 3, 5);
-    let mut datagrams: Vec<Vec<u8>> = bytes
-        .chunks(1456)
-        .enumerate()
-        .map(|(i, c)| encode_datagram(i as u32 + 1, (i * 1456) as u64, c))
-        .collect();
+    let mut datagrams: Vec<Vec<u8>> =
+        bytes.chunks(1456).enumerate().map(|(i, c)| encode_datagram(i as u32 + 1, (i * 1456) as u64, c)).collect();
     let lost = datagrams.remove(4); // bytes 5824..7280, inside frame 0
     let pcap = pcap_of(&datagrams, true);
 

@@ -1,4 +1,5 @@
 //! An analytic point target peaks where the FMCW formulas say it must.
+#![allow(clippy::unwrap_used, missing_docs)]
 
 mod common;
 
@@ -55,7 +56,8 @@ fn paper_config_both_iq_orders_both_tx_orders() {
     let options = HeatmapOptions::default();
     for iq in [IqOrder::IFirst, IqOrder::QFirst] {
         for tx_order in [vec![0u8, 1], vec![1, 0]] {
-            let cfg = RadarConfig { iq_order: iq, chirp_tx: tx_order, loops_per_frame: 8, ..RadarConfig::awr1642_paper() };
+            let cfg =
+                RadarConfig { iq_order: iq, chirp_tx: tx_order, loops_per_frame: 8, ..RadarConfig::awr1642_paper() };
             check(&cfg, &options, &TARGETS);
         }
     }
@@ -63,7 +65,8 @@ fn paper_config_both_iq_orders_both_tx_orders() {
 
 #[test]
 fn sdk_config_with_padding_and_4_lane_layout() {
-    let options = HeatmapOptions { angle_bins: 128, range_bins: 256, range_fft_size: Some(512), ..HeatmapOptions::default() };
+    let options =
+        HeatmapOptions { angle_bins: 128, range_bins: 256, range_fft_size: Some(512), ..HeatmapOptions::default() };
     for lanes in [LvdsLanes::Two, LvdsLanes::Four] {
         for iq in [IqOrder::IFirst, IqOrder::QFirst] {
             let cfg = RadarConfig { lanes, iq_order: iq, loops_per_frame: 4, ..RadarConfig::awr1642_sdk_default() };

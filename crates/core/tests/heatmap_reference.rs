@@ -1,11 +1,14 @@
 //! The fast heatmap (chirps summed first, FFTs) equals a naive per-chirp DFT implementation of
 //! the paper's formula, for every option and layout.
+#![allow(clippy::unwrap_used, missing_docs)]
 
 mod common;
 
 use common::{Rng, encode_capture, point_target, quantise, small_config};
 use mmplace_core::heatmap::{Integration, Normalisation, Scale, Window};
-use mmplace_core::{AdcFormat, CaptureReader, Complex32, HeatmapOptions, HeatmapPlan, IqOrder, LvdsLanes, RadarConfig, RawFrame};
+use mmplace_core::{
+    AdcFormat, CaptureReader, Complex32, HeatmapOptions, HeatmapPlan, IqOrder, LvdsLanes, RadarConfig, RawFrame,
+};
 use num_complex::Complex64;
 use std::f64::consts::PI;
 use std::io::Cursor;
@@ -25,7 +28,8 @@ fn random_samples(cfg: &RadarConfig, seed: u64) -> Samples {
                                 .map(|n| {
                                     let t = point_target(cfg, 1.7, 0.35, 2000.0, cfg.chirp_tx[slot] as usize, rx, n)
                                         + point_target(cfg, 3.1, -0.5, 900.0, cfg.chirp_tx[slot] as usize, rx, n);
-                                    let z = t + Complex64::new(400.0 * rng.uniform() + 150.0, 400.0 * rng.uniform() - 80.0);
+                                    let z =
+                                        t + Complex64::new(400.0 * rng.uniform() + 150.0, 400.0 * rng.uniform() - 80.0);
                                     let (i, q) = quantise(z);
                                     if cfg.adc_format.is_complex() { (i, q) } else { (i, 0) }
                                 })
@@ -90,7 +94,10 @@ fn naive(cfg: &RadarConfig, o: &HeatmapOptions, s: &Samples) -> Vec<f64> {
         for k in 0..r {
             let column: Vec<Complex64> = (0..v_count)
                 .map(|v| {
-                    let c = o.calibration.as_ref().map_or(Complex64::new(1.0, 0.0), |c| Complex64::new(c[v].re as f64, c[v].im as f64));
+                    let c = o
+                        .calibration
+                        .as_ref()
+                        .map_or(Complex64::new(1.0, 0.0), |c| Complex64::new(c[v].re as f64, c[v].im as f64));
                     spectra[v][k] * c
                 })
                 .collect();
@@ -147,7 +154,13 @@ fn assert_close(cfg: &RadarConfig, o: &HeatmapOptions, seed: u64) {
     } else {
         let scale = reference.iter().cloned().fold(0.0, f64::max);
         let worst = reference.iter().zip(&got).map(|(r, g)| (r - *g as f64).abs()).fold(0.0, f64::max) / scale;
-        assert!(worst < 1e-5, "relative error {worst:e} for {o:?} on {:?}/{:?}/{:?}", cfg.lanes, cfg.iq_order, cfg.adc_format);
+        assert!(
+            worst < 1e-5,
+            "relative error {worst:e} for {o:?} on {:?}/{:?}/{:?}",
+            cfg.lanes,
+            cfg.iq_order,
+            cfg.adc_format
+        );
     }
 }
 

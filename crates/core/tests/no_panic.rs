@@ -1,4 +1,5 @@
 //! Arbitrary input never panics: it is read or refused with an error.
+#![allow(clippy::unwrap_used, missing_docs)]
 
 mod common;
 

@@ -1,5 +1,6 @@
 //! TI mmWave `.cfg` files: every supported command, the derived numbers (worked out by hand from
 //! TI's formulas), round trips, and refusals that name the line, command and field.
+#![allow(clippy::unwrap_used, missing_docs)]
 
 use mmplace_core::config::ti_cfg::{parse_ti_cfg, parse_ti_cfg_with_lanes, write_ti_cfg};
 use mmplace_core::{AdcFormat, ConfigError, IqOrder, LvdsLanes, RadarConfig};
@@ -36,7 +37,11 @@ fn sdk_profile_parses_to_the_hand_computed_numbers() {
     assert!(close(c.slope_hz_per_s, 60.012e12, 1e-12));
     assert_eq!(c.sample_rate_hz, 5e6);
     assert_eq!(c.adc_samples, 256);
-    assert!(close(c.idle_time_s, 7e-6, 1e-12) && close(c.adc_start_time_s, 6e-6, 1e-12) && close(c.ramp_end_time_s, 60e-6, 1e-12));
+    assert!(
+        close(c.idle_time_s, 7e-6, 1e-12)
+            && close(c.adc_start_time_s, 6e-6, 1e-12)
+            && close(c.ramp_end_time_s, 60e-6, 1e-12)
+    );
     assert_eq!((c.loops_per_frame, c.rx_mask, c.tx_mask), (128, 15, 3));
     assert_eq!(c.chirp_tx, vec![0, 1]);
     assert!(close(c.frame_period_s, 0.05, 1e-12));
@@ -84,7 +89,10 @@ fn xwr14xx_style_file_with_tx1_tx3_and_no_adcbuf() {
     let parsed = parse_ti_cfg_with_lanes(text, LvdsLanes::Four).unwrap();
     let c = parsed.config;
     assert_eq!(c.chirp_tx, vec![2, 0]);
-    assert_eq!((c.adc_format, c.adc_bits, c.iq_order, c.lanes), (AdcFormat::Real, 12, IqOrder::IFirst, LvdsLanes::Four));
+    assert_eq!(
+        (c.adc_format, c.adc_bits, c.iq_order, c.lanes),
+        (AdcFormat::Real, 12, IqOrder::IFirst, LvdsLanes::Four)
+    );
     assert_eq!(c.num_virtual_antennas(), 8);
     assert_eq!(c.num_frames, 100);
     // Real IF: max range uses fs/2: 0.9·c·5e6/(4·29.982e12) = 11.25 m.
@@ -102,7 +110,10 @@ fn written_cfg_reads_back_to_the_same_config() {
             let original = RadarConfig { iq_order: iq, chirp_tx: vec![1, 0], ..cfg.clone() };
             let back = parse_ti_cfg(&write_ti_cfg(&original)).unwrap().config;
             assert_eq!(back.chirp_tx, original.chirp_tx);
-            assert_eq!((back.iq_order, back.adc_samples, back.loops_per_frame), (iq, original.adc_samples, original.loops_per_frame));
+            assert_eq!(
+                (back.iq_order, back.adc_samples, back.loops_per_frame),
+                (iq, original.adc_samples, original.loops_per_frame)
+            );
             for (a, b) in [
                 (back.start_freq_hz, original.start_freq_hz),
                 (back.slope_hz_per_s, original.slope_hz_per_s),
@@ -149,11 +160,18 @@ fn inconsistent_configs_are_refused_with_the_reason() {
     assert!(e.to_string().contains("TX2") && e.to_string().contains("does not enable"), "{e}");
     let e = err(&format!("channelCfg 15 3 0\nprofileCfg 0 7700 7 6 60 0 0 60 1 256 5000 0 0 30\n{GOOD_TAIL}"));
     assert!(e.to_string().contains("outside 20–100 GHz"), "{e}");
-    let e = err("channelCfg 15 3 0\nprofileCfg 0 77 7 6 60 0 0 60 1 256 5000 0 0 30\nchirpCfg 0 1 0 0 0 0 0 3\nframeCfg 0 1 16 0 50 1 0\n");
+    let e = err(
+        "channelCfg 15 3 0\nprofileCfg 0 77 7 6 60 0 0 60 1 256 5000 0 0 30\nchirpCfg 0 1 0 0 0 0 0 3\nframeCfg 0 1 16 0 50 1 0\n",
+    );
     assert!(e.to_string().contains("exactly one TX"), "{e}");
-    let e = err(&format!("channelCfg 15 3 0\nprofileCfg 0 77 7 6 60 0 0 60 1 256 5000 0 0 30\n{}", GOOD_TAIL.replace("50 1 0", "1 1 0")));
+    let e = err(&format!(
+        "channelCfg 15 3 0\nprofileCfg 0 77 7 6 60 0 0 60 1 256 5000 0 0 30\n{}",
+        GOOD_TAIL.replace("50 1 0", "1 1 0")
+    ));
     assert!(e.to_string().contains("shorter than"), "{e}");
-    let e = err(&format!("channelCfg 15 3 0\nadcCfg 2 1\nadcbufCfg -1 1 0 1 1\nprofileCfg 0 77 7 6 60 0 0 60 1 256 5000 0 0 30\n{GOOD_TAIL}"));
+    let e = err(&format!(
+        "channelCfg 15 3 0\nadcCfg 2 1\nadcbufCfg -1 1 0 1 1\nprofileCfg 0 77 7 6 60 0 0 60 1 256 5000 0 0 30\n{GOOD_TAIL}"
+    ));
     assert!(e.to_string().contains("adcbufCfg says real"), "{e}");
     assert!(matches!(err("% nothing\n\n"), ConfigError::Missing(_)));
     assert!(matches!(err("dfeDataOutputMode 3\n"), ConfigError::Field { field_name: "modeType", .. }));

@@ -16,8 +16,7 @@ use crate::text::{Font, HAlign, TextItem, VAlign};
 use crate::ticks::Tick;
 
 /// The plotters chart type every plot here uses: linear f64 axes.
-pub(crate) type Chart<'a, 'b> =
-    ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+pub(crate) type Chart<'a, 'b> = ChartContext<'a, BitMapBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
 /// A drawing area in plain pixel coordinates (for frames, ticks, legends).
 pub(crate) type Root<'b> = DrawingArea<BitMapBackend<'b>, Shift>;
 
@@ -95,10 +94,7 @@ impl Frame {
 
     /// Plot width and height in pixels, as mapped (`right - left`, `bottom - top`).
     pub(crate) fn span_px(&self) -> (f64, f64) {
-        (
-            f64::from(self.right - self.left),
-            f64::from(self.bottom - self.top),
-        )
+        (f64::from(self.right - self.left), f64::from(self.bottom - self.top))
     }
 
     /// Pixel of a data point (nearest; plotters floors, which differs by at
@@ -108,10 +104,7 @@ impl Frame {
         let (sw, sh) = self.span_px();
         let fx = (x - self.x.0) / (self.x.1 - self.x.0);
         let fy = (y - self.y.0) / (self.y.1 - self.y.0);
-        (
-            self.left + (fx * sw).round() as i32,
-            self.bottom - (fy * sh).round() as i32,
-        )
+        (self.left + (fx * sw).round() as i32, self.bottom - (fy * sh).round() as i32)
     }
 }
 
@@ -141,35 +134,13 @@ impl Canvas {
 
     /// Queues a text item.
     #[allow(clippy::too_many_arguments)] // a plain positional record; a builder would add noise
-    pub(crate) fn text(
-        &mut self,
-        text: &str,
-        size: f32,
-        x: i32,
-        y: i32,
-        h: HAlign,
-        v: VAlign,
-        vertical: bool,
-    ) {
-        self.texts.push(TextItem {
-            text: text.to_string(),
-            size,
-            x,
-            y,
-            h,
-            v,
-            vertical,
-            colour: (0, 0, 0),
-        });
+    pub(crate) fn text(&mut self, text: &str, size: f32, x: i32, y: i32, h: HAlign, v: VAlign, vertical: bool) {
+        self.texts.push(TextItem { text: text.to_string(), size, x, y, h, v, vertical, colour: (0, 0, 0) });
     }
 
     /// Width of the widest label at the base size.
     pub(crate) fn max_label_width(&self, labels: impl IntoIterator<Item = impl AsRef<str>>) -> u32 {
-        labels
-            .into_iter()
-            .map(|l| self.font.measure(l.as_ref(), self.style.base).0)
-            .max()
-            .unwrap_or(0)
+        labels.into_iter().map(|l| self.font.measure(l.as_ref(), self.style.base).0).max().unwrap_or(0)
     }
 
     /// Line height at the base size.
@@ -188,8 +159,7 @@ impl Canvas {
     ) -> Result<R, VizError> {
         let mut rgb = std::mem::take(&mut self.rgb);
         let result = {
-            let root =
-                BitMapBackend::with_buffer(&mut rgb, (self.width, self.height)).into_drawing_area();
+            let root = BitMapBackend::with_buffer(&mut rgb, (self.width, self.height)).into_drawing_area();
             let drawn = draw(self, &root);
             let presented = root.present().map_err(backend_err);
             drawn.and_then(|v| presented.map(|()| v))
@@ -207,8 +177,7 @@ impl Canvas {
     /// Draws the queued text onto the RGB buffer.
     pub(crate) fn draw_texts(&mut self) {
         let texts = std::mem::take(&mut self.texts);
-        self.font
-            .draw(&mut self.rgb, self.width, self.height, &texts);
+        self.font.draw(&mut self.rgb, self.width, self.height, &texts);
     }
 }
 
@@ -225,17 +194,9 @@ pub(crate) struct AxesSpec<'a> {
 /// first gives the plot height needed to choose y ticks.
 pub(crate) fn vertical_margins(c: &Canvas, spec: &AxesSpec) -> (u32, u32) {
     let s = c.style;
-    let title_h = if spec.title.is_empty() {
-        0
-    } else {
-        c.font.measure(spec.title, s.title).1 + s.gap
-    };
+    let title_h = if spec.title.is_empty() { 0 } else { c.font.measure(spec.title, s.title).1 + s.gap };
     let top = s.pad + title_h + s.gap;
-    let label_h = if spec.x_label.is_empty() {
-        0
-    } else {
-        c.line_h() + s.gap
-    };
+    let label_h = if spec.x_label.is_empty() { 0 } else { c.line_h() + s.gap };
     let bottom = s.tick_len + s.gap + c.line_h() + s.gap + label_h + s.pad;
     (top, bottom)
 }
@@ -249,22 +210,13 @@ pub(crate) fn tick_target(len_px: f64, spacing_px: f64) -> usize {
 pub(crate) fn margins_for(c: &Canvas, spec: &AxesSpec, y_ticks: &[Tick]) -> Margins {
     let s = c.style;
     let (top, bottom) = vertical_margins(c, spec);
-    let y_label_w = if spec.y_label.is_empty() {
-        0
-    } else {
-        c.line_h() + s.gap
-    };
+    let y_label_w = if spec.y_label.is_empty() { 0 } else { c.line_h() + s.gap };
     let tick_w = c.max_label_width(y_ticks.iter().map(|t| &t.label));
     let left = s.pad + y_label_w + tick_w + s.gap + s.tick_len;
     // Even without a legend, leave room for half of the last x tick label,
     // which is centred on the plot's right edge.
     let right = s.pad + spec.right_extra.max((s.base * 1.6) as u32);
-    Margins {
-        left,
-        right,
-        top,
-        bottom,
-    }
+    Margins { left, right, top, bottom }
 }
 
 /// Checks the plot rectangle is big enough to show anything.
@@ -274,10 +226,7 @@ pub(crate) fn check_plot_area(c: &Canvas, m: Margins) -> Result<(), VizError> {
     if fits(c.width, m.left, m.right) && fits(c.height, m.top, m.bottom) {
         Ok(())
     } else {
-        Err(VizError::ImageSize {
-            width: c.width,
-            height: c.height,
-        })
+        Err(VizError::ImageSize { width: c.width, height: c.height })
     }
 }
 
@@ -317,21 +266,14 @@ fn px_y(f: &Frame, y: f64) -> i32 {
 const GRID: RGBColor = RGBColor(225, 225, 225);
 
 /// Light grid lines at the ticks; drawn before the data so data stays on top.
-pub(crate) fn draw_grid(
-    root: &Root,
-    f: &Frame,
-    x_ticks: &[Tick],
-    y_ticks: &[Tick],
-) -> Result<(), VizError> {
+pub(crate) fn draw_grid(root: &Root, f: &Frame, x_ticks: &[Tick], y_ticks: &[Tick]) -> Result<(), VizError> {
     for t in x_ticks {
         let x = px_x(f, t.value);
-        root.draw(&PathElement::new(vec![(x, f.top), (x, f.bottom)], GRID))
-            .map_err(backend_err)?;
+        root.draw(&PathElement::new(vec![(x, f.top), (x, f.bottom)], GRID)).map_err(backend_err)?;
     }
     for t in y_ticks {
         let y = px_y(f, t.value);
-        root.draw(&PathElement::new(vec![(f.left, y), (f.right, y)], GRID))
-            .map_err(backend_err)?;
+        root.draw(&PathElement::new(vec![(f.left, y), (f.right, y)], GRID)).map_err(backend_err)?;
     }
     Ok(())
 }
@@ -347,80 +289,25 @@ pub(crate) fn draw_axes(
 ) -> Result<(), VizError> {
     let s = c.style;
     let tl = s.tick_len as i32;
-    let border = vec![
-        (f.left, f.top),
-        (f.right, f.top),
-        (f.right, f.bottom),
-        (f.left, f.bottom),
-        (f.left, f.top),
-    ];
-    root.draw(&PathElement::new(border, BLACK))
-        .map_err(backend_err)?;
+    let border = vec![(f.left, f.top), (f.right, f.top), (f.right, f.bottom), (f.left, f.bottom), (f.left, f.top)];
+    root.draw(&PathElement::new(border, BLACK)).map_err(backend_err)?;
     for t in x_ticks {
         let x = px_x(f, t.value);
-        root.draw(&PathElement::new(
-            vec![(x, f.bottom), (x, f.bottom + tl)],
-            BLACK,
-        ))
-        .map_err(backend_err)?;
-        c.text(
-            &t.label,
-            s.base,
-            x,
-            f.bottom + tl + s.gap as i32,
-            HAlign::Centre,
-            VAlign::Top,
-            false,
-        );
+        root.draw(&PathElement::new(vec![(x, f.bottom), (x, f.bottom + tl)], BLACK)).map_err(backend_err)?;
+        c.text(&t.label, s.base, x, f.bottom + tl + s.gap as i32, HAlign::Centre, VAlign::Top, false);
     }
     for t in y_ticks {
         let y = px_y(f, t.value);
-        root.draw(&PathElement::new(
-            vec![(f.left - tl, y), (f.left, y)],
-            BLACK,
-        ))
-        .map_err(backend_err)?;
-        c.text(
-            &t.label,
-            s.base,
-            f.left - tl - s.gap as i32,
-            y,
-            HAlign::Right,
-            VAlign::Centre,
-            false,
-        );
+        root.draw(&PathElement::new(vec![(f.left - tl, y), (f.left, y)], BLACK)).map_err(backend_err)?;
+        c.text(&t.label, s.base, f.left - tl - s.gap as i32, y, HAlign::Right, VAlign::Centre, false);
     }
     let mid_x = (f.left + f.right) / 2;
     let mid_y = (f.top + f.bottom) / 2;
-    c.text(
-        spec.x_label,
-        s.base,
-        mid_x,
-        c.height as i32 - s.pad as i32,
-        HAlign::Centre,
-        VAlign::Bottom,
-        false,
-    );
-    c.text(
-        spec.y_label,
-        s.base,
-        s.pad as i32,
-        mid_y,
-        HAlign::Left,
-        VAlign::Centre,
-        true,
-    );
+    c.text(spec.x_label, s.base, mid_x, c.height as i32 - s.pad as i32, HAlign::Centre, VAlign::Bottom, false);
+    c.text(spec.y_label, s.base, s.pad as i32, mid_y, HAlign::Left, VAlign::Centre, true);
     // Title centred on the image, not the plot, so it looks balanced even
     // with a wide legend or colour bar on the right.
-    c.text(
-        spec.title,
-        s.title,
-        c.width as i32 / 2,
-        s.pad as i32,
-        HAlign::Centre,
-        VAlign::Top,
-        false,
-    );
+    c.text(spec.title, s.title, c.width as i32 / 2, s.pad as i32, HAlign::Centre, VAlign::Top, false);
     Ok(())
 }
 
@@ -447,26 +334,12 @@ fn swatch_len(c: &Canvas) -> u32 {
 /// Width the legend needs right of the plot (0 when no entry has a label).
 /// The legend sits outside the plot so it can never hide data.
 pub(crate) fn legend_width(c: &Canvas, entries: &[LegendEntry]) -> u32 {
-    let w = c.max_label_width(
-        entries
-            .iter()
-            .filter(|e| !e.label.is_empty())
-            .map(|e| e.label),
-    );
-    if w == 0 {
-        0
-    } else {
-        c.style.pad + swatch_len(c) + c.style.gap + w
-    }
+    let w = c.max_label_width(entries.iter().filter(|e| !e.label.is_empty()).map(|e| e.label));
+    if w == 0 { 0 } else { c.style.pad + swatch_len(c) + c.style.gap + w }
 }
 
 /// Draws the legend right of the frame, top-aligned with it.
-pub(crate) fn draw_legend(
-    c: &mut Canvas,
-    root: &Root,
-    f: &Frame,
-    entries: &[LegendEntry],
-) -> Result<(), VizError> {
+pub(crate) fn draw_legend(c: &mut Canvas, root: &Root, f: &Frame, entries: &[LegendEntry]) -> Result<(), VizError> {
     let s = c.style;
     let x0 = f.right + s.pad as i32;
     let sl = swatch_len(c) as i32;
@@ -476,30 +349,13 @@ pub(crate) fn draw_legend(
         let col = RGBColor(e.colour.0, e.colour.1, e.colour.2);
         match e.swatch {
             Swatch::Line => {
-                root.draw(&Rectangle::new(
-                    [(x0, y - 1), (x0 + sl, y + 2)],
-                    col.filled(),
-                ))
-                .map_err(backend_err)?;
+                root.draw(&Rectangle::new([(x0, y - 1), (x0 + sl, y + 2)], col.filled())).map_err(backend_err)?;
             }
             Swatch::Dot => {
-                root.draw(&Circle::new(
-                    (x0 + sl / 2, y),
-                    (s.base / 3.0) as i32,
-                    col.filled(),
-                ))
-                .map_err(backend_err)?;
+                root.draw(&Circle::new((x0 + sl / 2, y), (s.base / 3.0) as i32, col.filled())).map_err(backend_err)?;
             }
         }
-        c.text(
-            e.label,
-            s.base,
-            x0 + sl + s.gap as i32,
-            y,
-            HAlign::Left,
-            VAlign::Centre,
-            false,
-        );
+        c.text(e.label, s.base, x0 + sl + s.gap as i32, y, HAlign::Left, VAlign::Centre, false);
         y += row_h;
     }
     Ok(())
@@ -507,22 +363,14 @@ pub(crate) fn draw_legend(
 
 /// Checks every coordinate of every point is finite, naming the first bad one.
 pub(crate) fn check_points(what: impl Fn() -> String, pts: &[(f64, f64)]) -> Result<(), VizError> {
-    match pts
-        .iter()
-        .position(|(x, y)| !x.is_finite() || !y.is_finite())
-    {
-        Some(index) => Err(VizError::NonFinite {
-            what: what(),
-            index,
-        }),
+    match pts.iter().position(|(x, y)| !x.is_finite() || !y.is_finite()) {
+        Some(index) => Err(VizError::NonFinite { what: what(), index }),
         None => Ok(()),
     }
 }
 
 /// Bounding box `((xmin, xmax), (ymin, ymax))` of all points, or `None` if there are none.
-pub(crate) fn bbox<'a>(
-    pts: impl IntoIterator<Item = &'a (f64, f64)>,
-) -> Option<((f64, f64), (f64, f64))> {
+pub(crate) fn bbox<'a>(pts: impl IntoIterator<Item = &'a (f64, f64)>) -> Option<((f64, f64), (f64, f64))> {
     pts.into_iter().fold(None, |acc, &(x, y)| match acc {
         None => Some(((x, x), (y, y))),
         Some(((x0, x1), (y0, y1))) => Some(((x0.min(x), x1.max(x)), (y0.min(y), y1.max(y)))),

@@ -63,9 +63,7 @@ mod tests {
     #[test]
     fn brightness_increases() {
         // Viridis is monotonic in lightness; a crude luma must never drop.
-        let luma = |(r, g, b): (u8, u8, u8)| {
-            0.3 * f64::from(r) + 0.59 * f64::from(g) + 0.11 * f64::from(b)
-        };
+        let luma = |(r, g, b): (u8, u8, u8)| 0.3 * f64::from(r) + 0.59 * f64::from(g) + 0.11 * f64::from(b);
         let mut prev = -1.0;
         for k in 0..=100 {
             let l = luma(viridis(f64::from(k) / 100.0));

@@ -88,39 +88,22 @@ fn validate(img: &HeatmapImage) -> Result<(), VizError> {
     }
     let expected = img.rows.saturating_mul(img.cols);
     if img.values.len() != expected {
-        return Err(VizError::LengthMismatch {
-            what: "values",
-            expected,
-            actual: img.values.len(),
-        });
+        return Err(VizError::LengthMismatch { what: "values", expected, actual: img.values.len() });
     }
     if img.col_coords.len() != img.cols {
-        return Err(VizError::LengthMismatch {
-            what: "col_coords",
-            expected: img.cols,
-            actual: img.col_coords.len(),
-        });
+        return Err(VizError::LengthMismatch { what: "col_coords", expected: img.cols, actual: img.col_coords.len() });
     }
     if img.row_coords.len() != img.rows {
-        return Err(VizError::LengthMismatch {
-            what: "row_coords",
-            expected: img.rows,
-            actual: img.row_coords.len(),
-        });
+        return Err(VizError::LengthMismatch { what: "row_coords", expected: img.rows, actual: img.row_coords.len() });
     }
     check_coords("col_coords", img.col_coords)?;
     check_coords("row_coords", img.row_coords)?;
     if let Some(index) = img.values.iter().position(|v| !v.is_finite()) {
-        return Err(VizError::NonFinite {
-            what: "values".into(),
-            index,
-        });
+        return Err(VizError::NonFinite { what: "values".into(), index });
     }
     if let ColourScale::Decibel { floor_db } = img.scale {
         if !(floor_db.is_finite() && floor_db < 0.0) {
-            return Err(VizError::InvalidScale(format!(
-                "floor_db must be finite and negative, got {floor_db}"
-            )));
+            return Err(VizError::InvalidScale(format!("floor_db must be finite and negative, got {floor_db}")));
         }
         if let Some(index) = img.values.iter().position(|&v| v < 0.0) {
             return Err(VizError::NegativeMagnitude { index });
@@ -132,19 +115,12 @@ fn validate(img: &HeatmapImage) -> Result<(), VizError> {
 /// Coordinates must be finite and strictly monotonic, or cell edges are undefined.
 fn check_coords(what: &'static str, c: &[f64]) -> Result<(), VizError> {
     if let Some(index) = c.iter().position(|v| !v.is_finite()) {
-        return Err(VizError::NonFinite {
-            what: what.into(),
-            index,
-        });
+        return Err(VizError::NonFinite { what: what.into(), index });
     }
     if c.len() >= 2 {
         let increasing = c[1] > c[0];
         for i in 1..c.len() {
-            let ok = if increasing {
-                c[i] > c[i - 1]
-            } else {
-                c[i] < c[i - 1]
-            };
+            let ok = if increasing { c[i] > c[i - 1] } else { c[i] < c[i - 1] };
             if !ok {
                 return Err(VizError::NotMonotonic { what, index: i });
             }
@@ -183,16 +159,8 @@ fn normalise(img: &HeatmapImage) -> Normalised {
                 // All values equal (e.g. all zero): any span works, keep it 1.
                 hi = lo + 1.0;
             }
-            let t = img
-                .values
-                .iter()
-                .map(|&v| (f64::from(v) - lo) / (hi - lo))
-                .collect();
-            Normalised {
-                t,
-                bar: (lo, hi),
-                bar_label: "linear",
-            }
+            let t = img.values.iter().map(|&v| (f64::from(v) - lo) / (hi - lo)).collect();
+            Normalised { t, bar: (lo, hi), bar_label: "linear" }
         }
         ColourScale::Decibel { floor_db } => {
             let floor = f64::from(floor_db);
@@ -203,19 +171,11 @@ fn normalise(img: &HeatmapImage) -> Normalised {
                 .map(|&v| {
                     let v = f64::from(v);
                     // Zero (or an all-zero image) is "no return": the floor.
-                    let db = if v > 0.0 && max > 0.0 {
-                        20.0 * (v / max).log10()
-                    } else {
-                        floor
-                    };
+                    let db = if v > 0.0 && max > 0.0 { 20.0 * (v / max).log10() } else { floor };
                     (db.clamp(floor, 0.0) - floor) / -floor
                 })
                 .collect();
-            Normalised {
-                t,
-                bar: (floor, 0.0),
-                bar_label: "dB re max",
-            }
+            Normalised { t, bar: (floor, 0.0), bar_label: "dB re max" }
         }
     }
 }
@@ -226,11 +186,7 @@ fn sorted((a, b): (f64, f64)) -> (f64, f64) {
 
 /// Renders into a canvas (text still queued) and reports where the plot
 /// landed, so tests can look up the pixel of a given cell.
-pub(crate) fn render(
-    img: &HeatmapImage,
-    width: u32,
-    height: u32,
-) -> Result<(Canvas, Frame), VizError> {
+pub(crate) fn render(img: &HeatmapImage, width: u32, height: u32) -> Result<(Canvas, Frame), VizError> {
     validate(img)?;
     let mut c = Canvas::new(width, height)?;
     let s = c.style;
@@ -240,25 +196,12 @@ pub(crate) fn render(
     let x_range = sorted((xe[0], xe[xe.len() - 1]));
     let y_range = sorted((ye[0], ye[ye.len() - 1]));
 
-    let mut spec = AxesSpec {
-        title: img.title,
-        x_label: img.col_label,
-        y_label: img.row_label,
-        right_extra: 0,
-    };
+    let mut spec = AxesSpec { title: img.title, x_label: img.col_label, y_label: img.row_label, right_extra: 0 };
     let (top, bottom) = chart::vertical_margins(&c, &spec);
     let plot_h = f64::from(height.saturating_sub(top + bottom));
     let row_spacing = f64::from(c.line_h()) * 3.0;
-    let y_ticks = nice_ticks(
-        y_range.0,
-        y_range.1,
-        chart::tick_target(plot_h, row_spacing),
-    );
-    let bar_ticks = nice_ticks(
-        norm.bar.0,
-        norm.bar.1,
-        chart::tick_target(plot_h, row_spacing),
-    );
+    let y_ticks = nice_ticks(y_range.0, y_range.1, chart::tick_target(plot_h, row_spacing));
+    let bar_ticks = nice_ticks(norm.bar.0, norm.bar.1, chart::tick_target(plot_h, row_spacing));
 
     // Colour bar to the right: gap, bar, ticks, tick labels, rotated label.
     let bar_w = (s.base * 1.2) as u32;
@@ -273,21 +216,14 @@ pub(crate) fn render(
     let m = chart::margins_for(&c, &spec, &y_ticks);
     chart::check_plot_area(&c, m)?;
     let frame = chart::frame_of(&c, m, x_range, y_range);
-    let x_ticks = nice_ticks(
-        x_range.0,
-        x_range.1,
-        chart::tick_target(frame.span_px().0, f64::from(s.base) * 6.0),
-    );
+    let x_ticks = nice_ticks(x_range.0, x_range.1, chart::tick_target(frame.span_px().0, f64::from(s.base) * 6.0));
 
     c.paint(|c, root| {
         let mut ch = chart::build_chart(root, m, x_range.0..x_range.1, y_range.0..y_range.1)?;
         let cells = (0..img.rows).flat_map(|r| (0..img.cols).map(move |col| (r, col)));
         ch.draw_series(cells.map(|(r, col)| {
             let (cr, cg, cb) = viridis(norm.t[r * img.cols + col]);
-            Rectangle::new(
-                [(xe[col], ye[r]), (xe[col + 1], ye[r + 1])],
-                RGBColor(cr, cg, cb).filled(),
-            )
+            Rectangle::new([(xe[col], ye[r]), (xe[col + 1], ye[r + 1])], RGBColor(cr, cg, cb).filled())
         }))
         .map_err(backend_err)?;
         chart::draw_axes(c, root, &frame, &spec, &x_ticks, &y_ticks)?;
@@ -301,47 +237,19 @@ pub(crate) fn render(
         let span = f64::from(in_bot - in_top);
         for y in in_top..=in_bot {
             let (cr, cg, cb) = viridis(f64::from(in_bot - y) / span);
-            root.draw(&Rectangle::new(
-                [(x0, y), (x1, y + 1)],
-                RGBColor(cr, cg, cb).filled(),
-            ))
-            .map_err(backend_err)?;
+            root.draw(&Rectangle::new([(x0, y), (x1, y + 1)], RGBColor(cr, cg, cb).filled())).map_err(backend_err)?;
         }
-        let outline = vec![
-            (x0, bar_top),
-            (x1, bar_top),
-            (x1, bar_bot),
-            (x0, bar_bot),
-            (x0, bar_top),
-        ];
-        root.draw(&PathElement::new(outline, BLACK))
-            .map_err(backend_err)?;
+        let outline = vec![(x0, bar_top), (x1, bar_top), (x1, bar_bot), (x0, bar_bot), (x0, bar_top)];
+        root.draw(&PathElement::new(outline, BLACK)).map_err(backend_err)?;
         let tl = s.tick_len as i32;
         for t in &bar_ticks {
             let f = (t.value - norm.bar.0) / (norm.bar.1 - norm.bar.0);
             let y = in_bot - (f * span).round() as i32;
-            root.draw(&PathElement::new(vec![(x1, y), (x1 + tl, y)], BLACK))
-                .map_err(backend_err)?;
-            c.text(
-                &t.label,
-                s.base,
-                x1 + tl + s.gap as i32,
-                y,
-                HAlign::Left,
-                VAlign::Centre,
-                false,
-            );
+            root.draw(&PathElement::new(vec![(x1, y), (x1 + tl, y)], BLACK)).map_err(backend_err)?;
+            c.text(&t.label, s.base, x1 + tl + s.gap as i32, y, HAlign::Left, VAlign::Centre, false);
         }
         let label_x = c.width as i32 - s.pad as i32;
-        c.text(
-            norm.bar_label,
-            s.base,
-            label_x,
-            (bar_top + bar_bot) / 2,
-            HAlign::Right,
-            VAlign::Centre,
-            true,
-        );
+        c.text(norm.bar_label, s.base, label_x, (bar_top + bar_bot) / 2, HAlign::Right, VAlign::Centre, true);
         Ok(())
     })?;
     Ok((c, frame))
@@ -353,13 +261,7 @@ mod tests {
     use crate::colour::{BOTTOM, TOP};
     use crate::test_util::{decode_png, pixel};
 
-    fn image<'a>(
-        values: &'a [f32],
-        rows: usize,
-        cols: usize,
-        cc: &'a [f64],
-        rc: &'a [f64],
-    ) -> HeatmapImage<'a> {
+    fn image<'a>(values: &'a [f32], rows: usize, cols: usize, cc: &'a [f64], rc: &'a [f64]) -> HeatmapImage<'a> {
         HeatmapImage {
             values,
             rows,
@@ -384,10 +286,7 @@ mod tests {
         let (_, f) = render(&img, 640, 360)?;
         let dark = (0..f.top).flat_map(|y| (0..640).map(move |x| (x, y)));
         let dark = dark.filter(|&(x, y)| pixel(&rgb, w, x, y).0 < 80).count();
-        assert!(
-            dark > 30,
-            "title missing: {dark} dark pixels above the plot"
-        );
+        assert!(dark > 30, "title missing: {dark} dark pixels above the plot");
         Ok(())
     }
 
@@ -432,10 +331,7 @@ mod tests {
     /// so a point just inside a boundary gets that row's colour.
     #[test]
     fn non_uniform_rows_use_midpoint_edges() -> Result<(), VizError> {
-        let rc: Vec<f64> = [-0.9f64, -0.3, 0.3, 0.9]
-            .iter()
-            .map(|s| s.asin().to_degrees())
-            .collect();
+        let rc: Vec<f64> = [-0.9f64, -0.3, 0.3, 0.9].iter().map(|s| s.asin().to_degrees()).collect();
         assert_eq!(edges(&[0.0, 1.0, 3.0]), vec![-0.5, 0.5, 2.0, 4.0]);
         let v = [0.0f32, 1.0, 0.0, 1.0];
         let (w, h) = (500, 800);
@@ -479,8 +375,7 @@ mod tests {
         let v = [0.5f32; 4];
         let (canvas, f) = render(&image(&v, 2, 2, &[1.0, 2.0], &[1.0, 2.0]), 600, 400)?;
         let right_of_plot = |col: (u8, u8, u8)| {
-            (f.top..=f.bottom)
-                .any(|y| (f.right + 1..600).any(|x| pixel(&canvas.rgb, 600, x, y) == col))
+            (f.top..=f.bottom).any(|y| (f.right + 1..600).any(|x| pixel(&canvas.rgb, 600, x, y) == col))
         };
         assert!(right_of_plot(TOP));
         assert!(right_of_plot(BOTTOM));
@@ -491,24 +386,12 @@ mod tests {
     fn nan_is_refused_with_its_index() {
         let v = [0.0, 1.0, f32::NAN, f32::INFINITY];
         let err = heatmap_png(&image(&v, 2, 2, &[1.0, 2.0], &[1.0, 2.0]), 400, 300);
-        assert_eq!(
-            err,
-            Err(VizError::NonFinite {
-                what: "values".into(),
-                index: 2
-            })
-        );
+        assert_eq!(err, Err(VizError::NonFinite { what: "values".into(), index: 2 }));
         let msg = err.err().map(|e| e.to_string()).unwrap_or_default();
         assert!(msg.contains("values[2]"), "{msg}");
         let all_nan = [f32::NAN; 4];
         let err = heatmap_png(&image(&all_nan, 2, 2, &[1.0, 2.0], &[1.0, 2.0]), 400, 300);
-        assert_eq!(
-            err,
-            Err(VizError::NonFinite {
-                what: "values".into(),
-                index: 0
-            })
-        );
+        assert_eq!(err, Err(VizError::NonFinite { what: "values".into(), index: 0 }));
     }
 
     #[test]
@@ -517,45 +400,24 @@ mod tests {
         let r = |img: HeatmapImage| heatmap_png(&img, 400, 300);
         assert_eq!(
             r(image(&v[..5], 2, 3, &[1.0, 2.0, 3.0], &[1.0, 2.0])),
-            Err(VizError::LengthMismatch {
-                what: "values",
-                expected: 6,
-                actual: 5
-            })
+            Err(VizError::LengthMismatch { what: "values", expected: 6, actual: 5 })
         );
         assert_eq!(
             r(image(&v, 2, 3, &[1.0, 2.0], &[1.0, 2.0])),
-            Err(VizError::LengthMismatch {
-                what: "col_coords",
-                expected: 3,
-                actual: 2
-            })
+            Err(VizError::LengthMismatch { what: "col_coords", expected: 3, actual: 2 })
         );
         assert_eq!(
             r(image(&v, 2, 3, &[1.0, 2.0, 3.0], &[1.0])),
-            Err(VizError::LengthMismatch {
-                what: "row_coords",
-                expected: 2,
-                actual: 1
-            })
+            Err(VizError::LengthMismatch { what: "row_coords", expected: 2, actual: 1 })
         );
-        assert_eq!(
-            r(image(&[], 0, 3, &[1.0, 2.0, 3.0], &[])),
-            Err(VizError::Empty { what: "values" })
-        );
+        assert_eq!(r(image(&[], 0, 3, &[1.0, 2.0, 3.0], &[])), Err(VizError::Empty { what: "values" }));
         assert_eq!(
             r(image(&v, 2, 3, &[1.0, 3.0, 2.0], &[1.0, 2.0])),
-            Err(VizError::NotMonotonic {
-                what: "col_coords",
-                index: 2
-            })
+            Err(VizError::NotMonotonic { what: "col_coords", index: 2 })
         );
         assert_eq!(
             r(image(&v, 2, 3, &[1.0, 2.0, 3.0], &[1.0, f64::NAN])),
-            Err(VizError::NonFinite {
-                what: "row_coords".into(),
-                index: 1
-            })
+            Err(VizError::NonFinite { what: "row_coords".into(), index: 1 })
         );
         let neg = [0.0f32, -1.0, 0.0, 0.0, 0.0, 0.0];
         let mut img = image(&neg, 2, 3, &[1.0, 2.0, 3.0], &[1.0, 2.0]);
@@ -565,13 +427,7 @@ mod tests {
         img.scale = ColourScale::Decibel { floor_db: 3.0 };
         assert!(matches!(r(img), Err(VizError::InvalidScale(_))));
         let ok = image(&v, 2, 3, &[1.0, 2.0, 3.0], &[1.0, 2.0]);
-        assert_eq!(
-            heatmap_png(&ok, 10, 300),
-            Err(VizError::ImageSize {
-                width: 10,
-                height: 300
-            })
-        );
+        assert_eq!(heatmap_png(&ok, 10, 300), Err(VizError::ImageSize { width: 10, height: 300 }));
         assert!(heatmap_png(&ok, 400, 300).is_ok());
     }
 }

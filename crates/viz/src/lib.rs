@@ -108,11 +108,7 @@ pub enum VizError {
 /// Checks that a requested image size is within [`MIN_SIDE_PX`]..=[`MAX_SIDE_PX`].
 fn check_size(width: u32, height: u32) -> Result<(), VizError> {
     let ok = |s: u32| (MIN_SIDE_PX..=MAX_SIDE_PX).contains(&s);
-    if ok(width) && ok(height) {
-        Ok(())
-    } else {
-        Err(VizError::ImageSize { width, height })
-    }
+    if ok(width) && ok(height) { Ok(()) } else { Err(VizError::ImageSize { width, height }) }
 }
 
 #[cfg(test)]

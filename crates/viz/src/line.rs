@@ -59,44 +59,23 @@ pub(crate) fn render(
         chart::check_points(|| format!("series[{i}].points"), s.points)?;
     }
     let Some((bx, by)) = chart::bbox(series.iter().flat_map(|s| s.points)) else {
-        return Err(VizError::Empty {
-            what: "series points",
-        });
+        return Err(VizError::Empty { what: "series points" });
     };
     let x_range = chart::pad_range(bx, 0.05);
     let y_range = chart::pad_range(by, 0.05);
 
     let mut c = Canvas::new(width, height)?;
     let s = c.style;
-    let entries: Vec<LegendEntry> = series
-        .iter()
-        .map(|s| LegendEntry {
-            label: s.label,
-            colour: s.colour,
-            swatch: Swatch::Line,
-        })
-        .collect();
-    let spec = AxesSpec {
-        title,
-        x_label,
-        y_label,
-        right_extra: chart::legend_width(&c, &entries),
-    };
+    let entries: Vec<LegendEntry> =
+        series.iter().map(|s| LegendEntry { label: s.label, colour: s.colour, swatch: Swatch::Line }).collect();
+    let spec = AxesSpec { title, x_label, y_label, right_extra: chart::legend_width(&c, &entries) };
     let (top, bottom) = chart::vertical_margins(&c, &spec);
     let plot_h = f64::from(height.saturating_sub(top + bottom));
-    let y_ticks = nice_ticks(
-        y_range.0,
-        y_range.1,
-        chart::tick_target(plot_h, f64::from(c.line_h()) * 2.5),
-    );
+    let y_ticks = nice_ticks(y_range.0, y_range.1, chart::tick_target(plot_h, f64::from(c.line_h()) * 2.5));
     let m = chart::margins_for(&c, &spec, &y_ticks);
     chart::check_plot_area(&c, m)?;
     let frame = chart::frame_of(&c, m, x_range, y_range);
-    let x_ticks = nice_ticks(
-        x_range.0,
-        x_range.1,
-        chart::tick_target(frame.span_px().0, f64::from(s.base) * 6.0),
-    );
+    let x_ticks = nice_ticks(x_range.0, x_range.1, chart::tick_target(frame.span_px().0, f64::from(s.base) * 6.0));
 
     c.paint(|c, root| {
         chart::draw_grid(root, &frame, &x_ticks, &y_ticks)?;
@@ -104,14 +83,9 @@ pub(crate) fn render(
         for se in series {
             let col = RGBColor(se.colour.0, se.colour.1, se.colour.2);
             if let [only] = se.points {
-                ch.draw_series(std::iter::once(Circle::new(*only, 3, col.filled())))
-                    .map_err(backend_err)?;
+                ch.draw_series(std::iter::once(Circle::new(*only, 3, col.filled()))).map_err(backend_err)?;
             } else {
-                ch.draw_series(LineSeries::new(
-                    se.points.iter().copied(),
-                    col.stroke_width(2),
-                ))
-                .map_err(backend_err)?;
+                ch.draw_series(LineSeries::new(se.points.iter().copied(), col.stroke_width(2))).map_err(backend_err)?;
             }
         }
         chart::draw_axes(c, root, &frame, &spec, &x_ticks, &y_ticks)?;
@@ -133,16 +107,8 @@ mod tests {
         let pr = [(0.0, 1.0), (0.5, 0.9), (0.8, 0.7), (1.0, 0.2)];
         let other = [(0.0, 0.5), (1.0, 0.5)];
         let series = [
-            Series {
-                points: &pr,
-                label: "method A",
-                colour: RED,
-            },
-            Series {
-                points: &other,
-                label: "chance",
-                colour: BLUE,
-            },
+            Series { points: &pr, label: "method A", colour: RED },
+            Series { points: &other, label: "chance", colour: BLUE },
         ];
         let (w, h) = (700, 450);
         let png = line_plot_png("precision–recall", "recall", "precision", &series, w, h)?;
@@ -150,15 +116,7 @@ mod tests {
         assert_eq!((dw, dh), (w, h));
         // Inside the plot rectangle (the legend swatches are outside it).
         let (_, f) = render("precision–recall", "recall", "precision", &series, w, h)?;
-        let inside = |col| {
-            count_colour(
-                &rgb,
-                w,
-                (f.left + 1, f.top + 1),
-                (f.right - 1, f.bottom - 1),
-                col,
-            )
-        };
+        let inside = |col| count_colour(&rgb, w, (f.left + 1, f.top + 1), (f.right - 1, f.bottom - 1), col);
         assert!(inside(RED) > 100, "red pixels: {}", inside(RED));
         assert!(inside(BLUE) > 100, "blue pixels: {}", inside(BLUE));
         // And the line passes where its data says.
@@ -171,16 +129,8 @@ mod tests {
     #[test]
     fn single_point_and_empty_series_are_drawn() -> Result<(), VizError> {
         let series = [
-            Series {
-                points: &[(2.0, 3.0)],
-                label: "one",
-                colour: RED,
-            },
-            Series {
-                points: &[],
-                label: "none",
-                colour: BLUE,
-            },
+            Series { points: &[(2.0, 3.0)], label: "one", colour: RED },
+            Series { points: &[], label: "none", colour: BLUE },
         ];
         let (c, f) = render("t", "x", "y", &series, 400, 300)?;
         let (px, py) = f.px_of(2.0, 3.0);
@@ -193,34 +143,14 @@ mod tests {
         let r = |s: &[Series]| line_plot_png("t", "x", "y", s, 400, 300);
         assert_eq!(r(&[]), Err(VizError::Empty { what: "series" }));
         assert_eq!(
-            r(&[Series {
-                points: &[],
-                label: "",
-                colour: RED
-            }]),
-            Err(VizError::Empty {
-                what: "series points"
-            })
+            r(&[Series { points: &[], label: "", colour: RED }]),
+            Err(VizError::Empty { what: "series points" })
         );
         let good = [(0.0, 0.0), (1.0, 1.0)];
         let bad = [(0.0, 0.0), (1.0, 1.0), (f64::NAN, 2.0)];
         assert_eq!(
-            r(&[
-                Series {
-                    points: &good,
-                    label: "",
-                    colour: RED
-                },
-                Series {
-                    points: &bad,
-                    label: "",
-                    colour: RED
-                }
-            ]),
-            Err(VizError::NonFinite {
-                what: "series[1].points".into(),
-                index: 2
-            })
+            r(&[Series { points: &good, label: "", colour: RED }, Series { points: &bad, label: "", colour: RED }]),
+            Err(VizError::NonFinite { what: "series[1].points".into(), index: 2 })
         );
     }
 }

@@ -16,10 +16,7 @@ pub(crate) fn decode_png(bytes: &[u8]) -> (u32, u32, Vec<u8>) {
 
 /// RGB of pixel `(x, y)` in a `width`-wide RGB buffer.
 pub(crate) fn pixel(rgb: &[u8], width: u32, x: i32, y: i32) -> (u8, u8, u8) {
-    assert!(
-        x >= 0 && y >= 0 && (x as u32) < width,
-        "pixel ({x}, {y}) outside the image"
-    );
+    assert!(x >= 0 && y >= 0 && (x as u32) < width, "pixel ({x}, {y}) outside the image");
     let i = (y as usize * width as usize + x as usize) * 3;
     (rgb[i], rgb[i + 1], rgb[i + 2])
 }
@@ -32,8 +29,5 @@ pub(crate) fn count_colour(
     (x1, y1): (i32, i32),
     colour: (u8, u8, u8),
 ) -> usize {
-    (y0..=y1)
-        .flat_map(|y| (x0..=x1).map(move |x| (x, y)))
-        .filter(|&(x, y)| pixel(rgb, width, x, y) == colour)
-        .count()
+    (y0..=y1).flat_map(|y| (x0..=x1).map(move |x| (x, y))).filter(|&(x, y)| pixel(rgb, width, x, y) == colour).count()
 }

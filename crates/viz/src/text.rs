@@ -121,11 +121,7 @@ impl Font {
                 continue;
             }
             let mask = self.rasterise(&item.text, item.size);
-            let (bw, bh) = if item.vertical {
-                (mask.h, mask.w)
-            } else {
-                (mask.w, mask.h)
-            };
+            let (bw, bh) = if item.vertical { (mask.h, mask.w) } else { (mask.w, mask.h) };
             let (bw, bh) = (bw as i64, bh as i64);
             let x0 = i64::from(item.x)
                 - match item.h {
@@ -147,11 +143,8 @@ impl Font {
                     }
                     // Anticlockwise rotation: the start of the string ends up
                     // at the bottom of the box, its top edge on the left.
-                    let (dx, dy) = if item.vertical {
-                        (my as i64, (mask.w - 1 - mx) as i64)
-                    } else {
-                        (mx as i64, my as i64)
-                    };
+                    let (dx, dy) =
+                        if item.vertical { (my as i64, (mask.w - 1 - mx) as i64) } else { (mx as i64, my as i64) };
                     let (px, py) = (x0 + dx, y0 + dy);
                     if px < 0 || py < 0 || px >= i64::from(width) || py >= i64::from(height) {
                         continue;
@@ -200,10 +193,7 @@ mod tests {
         for (i, p) in rgb.chunks(3).enumerate() {
             if p[0] < 128 {
                 let (x, y) = ((i as u32 % iw) as i32, (i as u32 / iw) as i32);
-                assert!(
-                    (x - 150).abs() < 40 && (y - 50).abs() < 15,
-                    "stray pixel at {x},{y}"
-                );
+                assert!((x - 150).abs() < 40 && (y - 50).abs() < 15, "stray pixel at {x},{y}");
             }
         }
         // Vertical text is taller than wide.
@@ -216,14 +206,8 @@ mod tests {
                 ys.push(i as u32 / iw);
             }
         }
-        let span =
-            |v: &[u32]| v.iter().max().copied().unwrap_or(0) - v.iter().min().copied().unwrap_or(0);
-        assert!(
-            span(&ys) > span(&xs) * 2,
-            "x span {} y span {}",
-            span(&xs),
-            span(&ys)
-        );
+        let span = |v: &[u32]| v.iter().max().copied().unwrap_or(0) - v.iter().min().copied().unwrap_or(0);
+        assert!(span(&ys) > span(&xs) * 2, "x span {} y span {}", span(&xs), span(&ys));
         Ok(())
     }
 }

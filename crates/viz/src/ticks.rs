@@ -15,10 +15,7 @@ pub(crate) fn nice_ticks(lo: f64, hi: f64, target: usize) -> Vec<Tick> {
     let (lo, hi) = if lo <= hi { (lo, hi) } else { (hi, lo) };
     let span = hi - lo;
     if !span.is_finite() || span <= 0.0 {
-        return vec![Tick {
-            value: lo,
-            label: format_value(lo, 0),
-        }];
+        return vec![Tick { value: lo, label: format_value(lo, 0) }];
     }
     let target = target.max(2) as f64;
     let raw = span / target;
@@ -45,10 +42,7 @@ pub(crate) fn nice_ticks(lo: f64, hi: f64, target: usize) -> Vec<Tick> {
     (first..=last)
         .map(|k| {
             let value = k as f64 * step;
-            Tick {
-                value,
-                label: format_value(value, decimals),
-            }
+            Tick { value, label: format_value(value, decimals) }
         })
         .collect()
 }
@@ -56,11 +50,7 @@ pub(crate) fn nice_ticks(lo: f64, hi: f64, target: usize) -> Vec<Tick> {
 /// Formats with a fixed number of decimals, never printing "-0".
 fn format_value(v: f64, decimals: usize) -> String {
     let s = format!("{v:.decimals$}");
-    if s.starts_with('-') && s[1..].chars().all(|c| c == '0' || c == '.') {
-        s[1..].to_string()
-    } else {
-        s
-    }
+    if s.starts_with('-') && s[1..].chars().all(|c| c == '0' || c == '.') { s[1..].to_string() } else { s }
 }
 
 #[cfg(test)]

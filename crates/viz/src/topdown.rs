@@ -83,25 +83,15 @@ pub(crate) fn render(
         chart::check_points(|| format!("scatters[{i}].points"), s.points)?;
     }
     for (i, s) in segments.iter().enumerate() {
-        let bad = s
-            .segments
-            .iter()
-            .position(|((a, b), (c, d))| ![a, b, c, d].iter().all(|v| v.is_finite()));
+        let bad = s.segments.iter().position(|((a, b), (c, d))| ![a, b, c, d].iter().all(|v| v.is_finite()));
         if let Some(index) = bad {
-            return Err(VizError::NonFinite {
-                what: format!("segments[{i}].segments"),
-                index,
-            });
+            return Err(VizError::NonFinite { what: format!("segments[{i}].segments"), index });
         }
     }
-    let seg_points = segments
-        .iter()
-        .flat_map(|s| s.segments.iter().flat_map(|(a, b)| [a, b]));
+    let seg_points = segments.iter().flat_map(|s| s.segments.iter().flat_map(|(a, b)| [a, b]));
     let all = scatters.iter().flat_map(|s| s.points).chain(seg_points);
     let Some((bx, by)) = chart::bbox(all) else {
-        return Err(VizError::Empty {
-            what: "scatters and segments",
-        });
+        return Err(VizError::Empty { what: "scatters and segments" });
     };
     // Pad by a fraction of the larger side so a thin trajectory (e.g. a
     // straight drive) does not get zero padding across it.
@@ -111,25 +101,10 @@ pub(crate) fn render(
 
     let mut c = Canvas::new(width, height)?;
     let s = c.style;
-    let mut entries: Vec<LegendEntry> = scatters
-        .iter()
-        .map(|s| LegendEntry {
-            label: s.label,
-            colour: s.colour,
-            swatch: Swatch::Dot,
-        })
-        .collect();
-    entries.extend(segments.iter().map(|s| LegendEntry {
-        label: s.label,
-        colour: s.colour,
-        swatch: Swatch::Line,
-    }));
-    let spec = AxesSpec {
-        title,
-        x_label: "x (m)",
-        y_label: "y (m)",
-        right_extra: chart::legend_width(&c, &entries),
-    };
+    let mut entries: Vec<LegendEntry> =
+        scatters.iter().map(|s| LegendEntry { label: s.label, colour: s.colour, swatch: Swatch::Dot }).collect();
+    entries.extend(segments.iter().map(|s| LegendEntry { label: s.label, colour: s.colour, swatch: Swatch::Line }));
+    let spec = AxesSpec { title, x_label: "x (m)", y_label: "y (m)", right_extra: chart::legend_width(&c, &entries) };
     let y_spacing = f64::from(c.line_h()) * 2.5;
     let x_spacing = f64::from(s.base) * 6.0;
 
@@ -153,36 +128,23 @@ pub(crate) fn render(
     // Final ranges from the final margins, so the aspect is exact.
     chart::check_plot_area(&c, m)?;
     let ranges = equal_aspect(bx, by, chart::frame_of(&c, m, bx, by).span_px());
-    let y_ticks = nice_ticks(
-        ranges.1.0,
-        ranges.1.1,
-        chart::tick_target(plot_h, y_spacing),
-    );
+    let y_ticks = nice_ticks(ranges.1.0, ranges.1.1, chart::tick_target(plot_h, y_spacing));
     let (x_range, y_range) = ranges;
     let frame = chart::frame_of(&c, m, x_range, y_range);
-    let x_ticks = nice_ticks(
-        x_range.0,
-        x_range.1,
-        chart::tick_target(frame.span_px().0, x_spacing),
-    );
+    let x_ticks = nice_ticks(x_range.0, x_range.1, chart::tick_target(frame.span_px().0, x_spacing));
 
     c.paint(|c, root| {
         chart::draw_grid(root, &frame, &x_ticks, &y_ticks)?;
         let mut ch = chart::build_chart(root, m, x_range.0..x_range.1, y_range.0..y_range.1)?;
         for set in segments {
             let style = RGBColor(set.colour.0, set.colour.1, set.colour.2).stroke_width(2);
-            ch.draw_series(
-                set.segments
-                    .iter()
-                    .map(|&(a, b)| PathElement::new(vec![a, b], style)),
-            )
-            .map_err(backend_err)?;
+            ch.draw_series(set.segments.iter().map(|&(a, b)| PathElement::new(vec![a, b], style)))
+                .map_err(backend_err)?;
         }
         for set in scatters {
             let style = RGBColor(set.colour.0, set.colour.1, set.colour.2).filled();
             let r = set.radius_px.clamp(1, 1000) as i32;
-            ch.draw_series(set.points.iter().map(|&p| Circle::new(p, r, style)))
-                .map_err(backend_err)?;
+            ch.draw_series(set.points.iter().map(|&p| Circle::new(p, r, style))).map_err(backend_err)?;
         }
         chart::draw_axes(c, root, &frame, &spec, &x_ticks, &y_ticks)?;
         chart::draw_legend(c, root, &frame, &entries)
@@ -208,30 +170,14 @@ mod tests {
     #[test]
     fn equal_aspect_in_pixels() -> Result<(), VizError> {
         let sq = square(10.0);
-        for (w, h, far) in [
-            (900, 400, (40.0, 5.0)),
-            (400, 900, (5.0, 40.0)),
-            (600, 600, (3.0, 3.0)),
-        ] {
-            let segs = [Segments {
-                segments: &sq,
-                colour: ORANGE,
-                label: "square",
-            }];
+        for (w, h, far) in [(900, 400, (40.0, 5.0)), (400, 900, (5.0, 40.0)), (600, 600, (3.0, 3.0))] {
+            let segs = [Segments { segments: &sq, colour: ORANGE, label: "square" }];
             let pts = [far];
-            let sc = [Scatter {
-                points: &pts,
-                colour: GREEN,
-                radius_px: 2,
-                label: "",
-            }];
+            let sc = [Scatter { points: &pts, colour: GREEN, radius_px: 2, label: "" }];
             let (c, f) = render("t", &sc, &segs, w, h)?;
             let (sw, sh) = f.span_px();
             let (ppm_x, ppm_y) = (sw / (f.x.1 - f.x.0), sh / (f.y.1 - f.y.0));
-            assert!(
-                (ppm_x / ppm_y - 1.0).abs() < 1e-9,
-                "{w}x{h}: {ppm_x} vs {ppm_y} px/m"
-            );
+            assert!((ppm_x / ppm_y - 1.0).abs() < 1e-9, "{w}x{h}: {ppm_x} vs {ppm_y} px/m");
             // Measure the drawn square itself.
             let (mut xs, mut ys) = (Vec::new(), Vec::new());
             for y in f.top..=f.bottom {
@@ -242,35 +188,19 @@ mod tests {
                     }
                 }
             }
-            let span = |v: &[i32]| {
-                v.iter().max().copied().unwrap_or(0) - v.iter().min().copied().unwrap_or(0)
-            };
+            let span = |v: &[i32]| v.iter().max().copied().unwrap_or(0) - v.iter().min().copied().unwrap_or(0);
             let (pw, ph) = (span(&xs), span(&ys));
-            assert!(
-                pw > 20 && (pw - ph).abs() <= 2,
-                "{w}x{h}: square drawn {pw}x{ph} px"
-            );
+            assert!(pw > 20 && (pw - ph).abs() <= 2, "{w}x{h}: square drawn {pw}x{ph} px");
         }
         Ok(())
     }
 
     #[test]
     fn png_of_requested_size_with_colours_where_the_data_is() -> Result<(), VizError> {
-        let traj: Vec<(f64, f64)> = (0..20)
-            .map(|i| (f64::from(i), (f64::from(i) / 3.0).sin() * 4.0))
-            .collect();
+        let traj: Vec<(f64, f64)> = (0..20).map(|i| (f64::from(i), (f64::from(i) / 3.0).sin() * 4.0)).collect();
         let matches = [((0.0, 4.0), (10.0, -4.0))];
-        let sc = [Scatter {
-            points: &traj,
-            colour: GREEN,
-            radius_px: 4,
-            label: "poses",
-        }];
-        let sg = [Segments {
-            segments: &matches,
-            colour: ORANGE,
-            label: "match",
-        }];
+        let sc = [Scatter { points: &traj, colour: GREEN, radius_px: 4, label: "poses" }];
+        let sg = [Segments { segments: &matches, colour: ORANGE, label: "match" }];
         let (w, h) = (640, 480);
         let png = top_down_png("trajectory", &sc, &sg, w, h)?;
         let (dw, dh, rgb) = decode_png(&png);
@@ -288,61 +218,29 @@ mod tests {
 
     #[test]
     fn single_point_is_centred() -> Result<(), VizError> {
-        let sc = [Scatter {
-            points: &[(3.0, -2.0)],
-            colour: GREEN,
-            radius_px: 0,
-            label: "",
-        }];
+        let sc = [Scatter { points: &[(3.0, -2.0)], colour: GREEN, radius_px: 0, label: "" }];
         let (c, f) = render("", &sc, &[], 300, 300)?;
         let (px, py) = f.px_of(3.0, -2.0);
-        assert!(
-            (px - (f.left + f.right) / 2).abs() <= 1 && (py - (f.top + f.bottom) / 2).abs() <= 1
-        );
+        assert!((px - (f.left + f.right) / 2).abs() <= 1 && (py - (f.top + f.bottom) / 2).abs() <= 1);
         assert_eq!(pixel(&c.rgb, 300, px, py), GREEN);
         Ok(())
     }
 
     #[test]
     fn bad_input_is_refused() {
-        assert_eq!(
-            top_down_png("t", &[], &[], 400, 300),
-            Err(VizError::Empty {
-                what: "scatters and segments"
-            })
-        );
-        let sg = [Segments {
-            segments: &[((0.0, 0.0), (1.0, f64::INFINITY))],
-            colour: ORANGE,
-            label: "",
-        }];
+        assert_eq!(top_down_png("t", &[], &[], 400, 300), Err(VizError::Empty { what: "scatters and segments" }));
+        let sg = [Segments { segments: &[((0.0, 0.0), (1.0, f64::INFINITY))], colour: ORANGE, label: "" }];
         assert_eq!(
             top_down_png("t", &[], &sg, 400, 300),
-            Err(VizError::NonFinite {
-                what: "segments[0].segments".into(),
-                index: 0
-            })
+            Err(VizError::NonFinite { what: "segments[0].segments".into(), index: 0 })
         );
         let sc = [
-            Scatter {
-                points: &[(0.0, 0.0)],
-                colour: GREEN,
-                radius_px: 2,
-                label: "",
-            },
-            Scatter {
-                points: &[(0.0, 0.0), (f64::NAN, 1.0)],
-                colour: GREEN,
-                radius_px: 2,
-                label: "",
-            },
+            Scatter { points: &[(0.0, 0.0)], colour: GREEN, radius_px: 2, label: "" },
+            Scatter { points: &[(0.0, 0.0), (f64::NAN, 1.0)], colour: GREEN, radius_px: 2, label: "" },
         ];
         assert_eq!(
             top_down_png("t", &sc, &[], 400, 300),
-            Err(VizError::NonFinite {
-                what: "scatters[1].points".into(),
-                index: 1
-            })
+            Err(VizError::NonFinite { what: "scatters[1].points".into(), index: 1 })
         );
     }
 }

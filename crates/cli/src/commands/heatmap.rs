@@ -10,7 +10,9 @@ use indicatif::{ProgressBar, ProgressStyle};
 use mmplace_core::capture::pcap::for_each_udp_payload;
 use mmplace_core::capture::udp::{DATA_PORT, DatagramReassembler};
 use mmplace_core::heatmap::{Integration, Normalisation, Scale, Window};
-use mmplace_core::{CaptureError, CaptureReader, Complex32, Heatmap, HeatmapOptions, HeatmapPlan, RadarConfig, RawFrame};
+use mmplace_core::{
+    CaptureError, CaptureReader, Complex32, Heatmap, HeatmapOptions, HeatmapPlan, RadarConfig, RawFrame,
+};
 
 use crate::output::{write_bytes, write_npy_f32};
 use crate::radar_input::{RadarConfigInput, open_capture};
@@ -109,7 +111,9 @@ pub struct FrameRange {
 impl FrameRange {
     /// Parse `A..B`, `A..=B`, `A..`, `..B`, `A`.
     pub fn parse(text: &str) -> Result<Self> {
-        let num = |s: &str| -> Result<u64> { s.trim().parse::<u64>().with_context(|| format!("`{s}` in --frames {text} is not a frame index")) };
+        let num = |s: &str| -> Result<u64> {
+            s.trim().parse::<u64>().with_context(|| format!("`{s}` in --frames {text} is not a frame index"))
+        };
         let range = if let Some((a, b)) = text.split_once("..=") {
             FrameRange { start: if a.is_empty() { 0 } else { num(a)? }, end: Some(num(b)? + 1) }
         } else if let Some((a, b)) = text.split_once("..") {
@@ -179,7 +183,10 @@ impl Sink {
         };
         let is_file = out.extension().is_some_and(|e| e.eq_ignore_ascii_case(ext));
         if is_file && !single_frame {
-            bail!("--out {} names a file, but more than one frame is selected: give a directory, or --frames N", out.display());
+            bail!(
+                "--out {} names a file, but more than one frame is selected: give a directory, or --frames N",
+                out.display()
+            );
         }
         if is_file {
             return Ok(Sink { single_file: Some(out.to_path_buf()), dir: PathBuf::new(), format });
@@ -192,7 +199,9 @@ impl Sink {
         let ext = if self.format == Format::Npy { "npy" } else { "png" };
         let path = self.single_file.clone().unwrap_or_else(|| self.dir.join(format!("{index:05}.{ext}")));
         match self.format {
-            Format::Npy => write_npy_f32(&path, &[heatmap.angle_bins as u64, heatmap.range_bins as u64], &heatmap.values),
+            Format::Npy => {
+                write_npy_f32(&path, &[heatmap.angle_bins as u64, heatmap.range_bins as u64], &heatmap.values)
+            }
             Format::Png => write_bytes(&path, &render_png(index, heatmap, plan)?),
         }
     }
@@ -261,7 +270,8 @@ pub fn run(args: HeatmapArgs) -> Result<()> {
     };
     let options = options(&args, &config, calibration);
     let mut plan = HeatmapPlan::new(&config, &options)?;
-    let selection = args.frames.as_deref().map(FrameRange::parse).transpose()?.unwrap_or(FrameRange { start: 0, end: None });
+    let selection =
+        args.frames.as_deref().map(FrameRange::parse).transpose()?.unwrap_or(FrameRange { start: 0, end: None });
     let mut heatmap = plan.new_heatmap();
 
     match &args.packets {
@@ -269,7 +279,9 @@ pub fn run(args: HeatmapArgs) -> Result<()> {
             let reader = open_capture(&args.capture)?;
             let (full, remainder) = plan.layout().frames_in(reader.len());
             if full == 0 {
-                return Err(CaptureError::NoCompleteFrame { bytes: reader.len(), frame_bytes: config.frame_bytes() }.into());
+                return Err(
+                    CaptureError::NoCompleteFrame { bytes: reader.len(), frame_bytes: config.frame_bytes() }.into()
+                );
             }
             let end = selection.end.unwrap_or(full);
             if selection.start >= full || end > full {
@@ -287,9 +299,19 @@ pub fn run(args: HeatmapArgs) -> Result<()> {
                 bar.inc(1);
             }
             bar.finish_and_clear();
-            eprintln!("wrote {} heatmaps ({}×{}) to {}", end - selection.start, options.angle_bins, options.range_bins, args.out.display());
+            eprintln!(
+                "wrote {} heatmaps ({}×{}) to {}",
+                end - selection.start,
+                options.angle_bins,
+                options.range_bins,
+                args.out.display()
+            );
             if remainder > 0 && end == full {
-                let e = CaptureError::PartialFrame { frame: full, present: remainder as usize, frame_bytes: config.frame_bytes() };
+                let e = CaptureError::PartialFrame {
+                    frame: full,
+                    present: remainder as usize,
+                    frame_bytes: config.frame_bytes(),
+                };
                 if args.strict {
                     return Err(e.into());
                 }
@@ -362,7 +384,11 @@ fn run_packets(
     eprintln!("wrote {written} heatmaps to {}", args.out.display());
     if let Some(t) = trailing {
         let missing: u64 = t.gaps.iter().map(|g| g.len).sum();
-        let e = CaptureError::PartialFrame { frame: t.index, present: (config.frame_bytes() as u64 - missing) as usize, frame_bytes: config.frame_bytes() };
+        let e = CaptureError::PartialFrame {
+            frame: t.index,
+            present: (config.frame_bytes() as u64 - missing) as usize,
+            frame_bytes: config.frame_bytes(),
+        };
         if args.strict {
             return Err(e.into());
         }

@@ -23,14 +23,52 @@ pub fn run(args: RadarConfigArgs) -> Result<()> {
         return Ok(());
     }
     let nfft = c.adc_samples.next_power_of_two();
-    println!("start frequency      {:.3} GHz (centre of ADC window {:.3} GHz, λ = {:.3} mm)", c.start_freq_hz / 1e9, c.centre_freq_hz() / 1e9, c.wavelength_m() * 1e3);
+    println!(
+        "start frequency      {:.3} GHz (centre of ADC window {:.3} GHz, λ = {:.3} mm)",
+        c.start_freq_hz / 1e9,
+        c.centre_freq_hz() / 1e9,
+        c.wavelength_m() * 1e3
+    );
     println!("slope                {:.3} MHz/µs", c.slope_hz_per_s / 1e12);
-    println!("ADC                  {} {:?} samples at {:.1} ksps, {} bit, {:?}, {:?} lanes", c.adc_samples, c.adc_format, c.sample_rate_hz / 1e3, c.adc_bits, c.iq_order, c.lanes);
-    println!("sampled bandwidth    {:.1} MHz → range resolution {:.2} cm", c.sampled_bandwidth_hz() / 1e6, c.range_resolution_m() * 100.0);
-    println!("range bins           {nfft}-point FFT: {:.2} cm per bin, {} usable, max range {:.2} m", c.range_bin_spacing_m(nfft) * 100.0, c.usable_range_bins(nfft), c.max_range_m());
-    println!("antennas             RX mask {:#06b}, TX mask {:#05b}, chirp TX order {:?} → {} virtual", c.rx_mask, c.tx_mask, c.chirp_tx.iter().map(|t| t + 1).collect::<Vec<_>>(), c.num_virtual_antennas());
-    println!("timing               chirp {:.1} µs, {} loops, active {:.2} ms of a {:.1} ms frame", c.chirp_time_s() * 1e6, c.loops_per_frame, c.active_frame_time_s() * 1e3, c.frame_period_s * 1e3);
-    println!("velocity             max ±{:.2} m/s, resolution {:.3} m/s", c.max_velocity_m_per_s(), c.velocity_resolution_m_per_s());
+    println!(
+        "ADC                  {} {:?} samples at {:.1} ksps, {} bit, {:?}, {:?} lanes",
+        c.adc_samples,
+        c.adc_format,
+        c.sample_rate_hz / 1e3,
+        c.adc_bits,
+        c.iq_order,
+        c.lanes
+    );
+    println!(
+        "sampled bandwidth    {:.1} MHz → range resolution {:.2} cm",
+        c.sampled_bandwidth_hz() / 1e6,
+        c.range_resolution_m() * 100.0
+    );
+    println!(
+        "range bins           {nfft}-point FFT: {:.2} cm per bin, {} usable, max range {:.2} m",
+        c.range_bin_spacing_m(nfft) * 100.0,
+        c.usable_range_bins(nfft),
+        c.max_range_m()
+    );
+    println!(
+        "antennas             RX mask {:#06b}, TX mask {:#05b}, chirp TX order {:?} → {} virtual",
+        c.rx_mask,
+        c.tx_mask,
+        c.chirp_tx.iter().map(|t| t + 1).collect::<Vec<_>>(),
+        c.num_virtual_antennas()
+    );
+    println!(
+        "timing               chirp {:.1} µs, {} loops, active {:.2} ms of a {:.1} ms frame",
+        c.chirp_time_s() * 1e6,
+        c.loops_per_frame,
+        c.active_frame_time_s() * 1e3,
+        c.frame_period_s * 1e3
+    );
+    println!(
+        "velocity             max ±{:.2} m/s, resolution {:.3} m/s",
+        c.max_velocity_m_per_s(),
+        c.velocity_resolution_m_per_s()
+    );
     println!("frame size           {} bytes", c.frame_bytes());
     if let Some(p) = parsed {
         if let Some(cal) = p.calibration {

@@ -31,11 +31,7 @@ impl FrameLayout {
     pub fn new(config: &RadarConfig) -> Result<Self, CaptureError> {
         config.validate()?;
         let tx_used = config.tx_used();
-        let slot_tx_rank = config
-            .chirp_tx
-            .iter()
-            .map(|tx| tx_used.iter().position(|t| t == tx).unwrap_or(0))
-            .collect();
+        let slot_tx_rank = config.chirp_tx.iter().map(|tx| tx_used.iter().position(|t| t == tx).unwrap_or(0)).collect();
         Ok(FrameLayout {
             samples: config.adc_samples,
             rx: config.num_rx(),
@@ -209,7 +205,15 @@ impl RawFrame {
 
     /// Set sample `n` of receiver `rx` in chirp slot `slot` of loop `lp` (the imaginary part is
     /// dropped for real data).
-    pub fn set_sample(&mut self, layout: &FrameLayout, lp: usize, slot: usize, rx: usize, n: usize, value: Complex<i16>) {
+    pub fn set_sample(
+        &mut self,
+        layout: &FrameLayout,
+        lp: usize,
+        slot: usize,
+        rx: usize,
+        n: usize,
+        value: Complex<i16>,
+    ) {
         let base = Self::offset(layout, lp, slot);
         let (i, q) = layout.word_positions(rx, n);
         self.words[base + i] = value.re;

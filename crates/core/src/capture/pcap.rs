@@ -65,9 +65,7 @@ pub fn for_each_udp_payload<R: Read>(
     mut f: impl FnMut(&[u8]) -> Result<(), CaptureError>,
 ) -> Result<PcapSummary, CaptureError> {
     let mut magic = [0u8; 4];
-    reader
-        .read_exact(&mut magic)
-        .map_err(|e| CaptureError::Pcap(format!("cannot read the file magic: {e}")))?;
+    reader.read_exact(&mut magic).map_err(|e| CaptureError::Pcap(format!("cannot read the file magic: {e}")))?;
     let stream = Cursor::new(magic).chain(reader);
     let mut summary = PcapSummary::default();
     let err = |e: pcap_file::PcapError| CaptureError::Pcap(e.to_string());
@@ -90,11 +88,9 @@ pub fn for_each_udp_payload<R: Read>(
                     Block::Packet(p) => (p.interface_id as usize, p.data.into_owned()),
                     _ => continue,
                 };
-                let link = ng
-                    .interfaces()
-                    .get(interface)
-                    .map(|i| i.linktype)
-                    .ok_or_else(|| CaptureError::Pcap(format!("packet names interface {interface}, which is not described")))?;
+                let link = ng.interfaces().get(interface).map(|i| i.linktype).ok_or_else(|| {
+                    CaptureError::Pcap(format!("packet names interface {interface}, which is not described"))
+                })?;
                 handle(link, &data, port, &mut summary, &mut f)?;
             }
         }

@@ -87,9 +87,7 @@ impl<R: Read + Seek> CaptureReader<R> {
     /// Position the reader so the next frame read is frame `index`.
     pub fn seek_to_frame(&mut self, index: u64) -> Result<(), CaptureError> {
         let offset = index * self.layout.frame_bytes() as u64;
-        self.inner
-            .seek(SeekFrom::Start(offset))
-            .map_err(|source| CaptureError::Io { offset, source })?;
+        self.inner.seek(SeekFrom::Start(offset)).map_err(|source| CaptureError::Io { offset, source })?;
         self.offset = offset;
         self.next_index = index;
         Ok(())
@@ -126,9 +124,7 @@ impl<W: Write> CaptureWriter<W> {
             self.scratch.extend(frame.words.iter().flat_map(|w| w.to_le_bytes()));
             &self.scratch
         };
-        self.inner
-            .write_all(bytes)
-            .map_err(|source| CaptureError::Io { offset: self.offset, source })?;
+        self.inner.write_all(bytes).map_err(|source| CaptureError::Io { offset: self.offset, source })?;
         self.offset += bytes.len() as u64;
         Ok(())
     }

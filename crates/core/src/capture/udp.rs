@@ -239,11 +239,7 @@ mod tests {
     use super::*;
 
     fn packets(stream: &[u8], size: usize) -> Vec<Vec<u8>> {
-        stream
-            .chunks(size)
-            .enumerate()
-            .map(|(i, c)| encode_datagram(i as u32 + 1, (i * size) as u64, c))
-            .collect()
+        stream.chunks(size).enumerate().map(|(i, c)| encode_datagram(i as u32 + 1, (i * size) as u64, c)).collect()
     }
 
     #[test]

@@ -220,22 +220,13 @@ impl RadarConfig {
             }
         }
         if !(20e9..=100e9).contains(&self.start_freq_hz) {
-            return bad(format!(
-                "start frequency {:.3} GHz is outside 20–100 GHz",
-                self.start_freq_hz / 1e9
-            ));
+            return bad(format!("start frequency {:.3} GHz is outside 20–100 GHz", self.start_freq_hz / 1e9));
         }
         if !(self.slope_hz_per_s > 0.0 && self.slope_hz_per_s <= 300e12) {
-            return bad(format!(
-                "slope {:.3} MHz/µs must be in (0, 300]",
-                self.slope_hz_per_s / 1e12
-            ));
+            return bad(format!("slope {:.3} MHz/µs must be in (0, 300]", self.slope_hz_per_s / 1e12));
         }
         if !(self.sample_rate_hz > 0.0 && self.sample_rate_hz <= 50e6) {
-            return bad(format!(
-                "sample rate {:.1} ksps must be in (0, 50000]",
-                self.sample_rate_hz / 1e3
-            ));
+            return bad(format!("sample rate {:.1} ksps must be in (0, 50000]", self.sample_rate_hz / 1e3));
         }
         if self.adc_samples == 0 || self.adc_samples > 8192 {
             return bad(format!("{} ADC samples per chirp (must be 1–8192)", self.adc_samples));

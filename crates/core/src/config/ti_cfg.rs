@@ -87,17 +87,12 @@ impl Line<'_> {
 
     fn int(&self, field: usize, name: &'static str) -> Result<i64, ConfigError> {
         let text = self.args[field];
-        text.parse::<i64>()
-            .map_err(|_| self.error(field, name, format!("`{text}` is not an integer")))
+        text.parse::<i64>().map_err(|_| self.error(field, name, format!("`{text}` is not an integer")))
     }
 
     fn int_in(&self, field: usize, name: &'static str, lo: i64, hi: i64) -> Result<i64, ConfigError> {
         let v = self.int(field, name)?;
-        if (lo..=hi).contains(&v) {
-            Ok(v)
-        } else {
-            Err(self.error(field, name, format!("{v} is outside {lo}..={hi}")))
-        }
+        if (lo..=hi).contains(&v) { Ok(v) } else { Err(self.error(field, name, format!("{v} is outside {lo}..={hi}"))) }
     }
 }
 
@@ -138,10 +133,28 @@ const HPF2_HZ: [f64; 4] = [350e3, 700e3, 1.4e6, 2.8e6];
 
 /// Commands of the SDK demo that the reader recognises but does not need.
 const KNOWN_UNUSED: &[&str] = &[
-    "sensorStop", "sensorStart", "flushCfg", "lowPower", "guiMonitor", "cfarCfg", "cfarFovCfg",
-    "peakGrouping", "multiObjBeamForming", "clutterRemoval", "calibDcRangeSig", "extendedMaxVelocity",
-    "bpmCfg", "lvdsStreamCfg", "measureRangeBiasAndRxChanPhase", "CQRxSatMonitor", "CQSigImgMonitor",
-    "analogMonitor", "aoaFovCfg", "nearFieldCfg", "compRangeBiasAndRxChanPhase", "calibData",
+    "sensorStop",
+    "sensorStart",
+    "flushCfg",
+    "lowPower",
+    "guiMonitor",
+    "cfarCfg",
+    "cfarFovCfg",
+    "peakGrouping",
+    "multiObjBeamForming",
+    "clutterRemoval",
+    "calibDcRangeSig",
+    "extendedMaxVelocity",
+    "bpmCfg",
+    "lvdsStreamCfg",
+    "measureRangeBiasAndRxChanPhase",
+    "CQRxSatMonitor",
+    "CQSigImgMonitor",
+    "analogMonitor",
+    "aoaFovCfg",
+    "nearFieldCfg",
+    "compRangeBiasAndRxChanPhase",
+    "calibData",
 ];
 
 /// Read a `.cfg` file with the default lane layout ([`LvdsLanes::Two`]).
@@ -171,9 +184,11 @@ pub fn parse_ti_cfg_with_lanes(text: &str, lanes: LvdsLanes) -> Result<ParsedCfg
                 line.expect_fields(&[1], "1")?;
                 let mode = line.int(0, "modeType")?;
                 if mode != 1 {
-                    return Err(line.error(0, "modeType", format!(
-                        "mode {mode} is not supported: only frame mode (1) gives a fixed frame layout"
-                    )));
+                    return Err(line.error(
+                        0,
+                        "modeType",
+                        format!("mode {mode} is not supported: only frame mode (1) gives a fixed frame layout"),
+                    ));
                 }
             }
             "channelCfg" => {
@@ -206,7 +221,11 @@ pub fn parse_ti_cfg_with_lanes(text: &str, lanes: LvdsLanes) -> Result<ParsedCfg
                     _ => IqOrder::QFirst,
                 };
                 if line.int_in(o + 2, "ChanInterleave", 0, 1)? == 0 {
-                    return Err(line.error(o + 2, "ChanInterleave", "interleaved channels (0) are not supported; use 1"));
+                    return Err(line.error(
+                        o + 2,
+                        "ChanInterleave",
+                        "interleaved channels (0) are not supported; use 1",
+                    ));
                 }
                 line.int(o + 3, "ChirpThreshold")?;
                 adcbuf = Some((line.number, real, iq));
@@ -243,7 +262,9 @@ pub fn parse_ti_cfg_with_lanes(text: &str, lanes: LvdsLanes) -> Result<ParsedCfg
                     return Err(line.error(1, "endIdx", format!("{end} is before startIdx {start}")));
                 }
                 let profile = line.int_in(2, "profileId", 0, 3)?;
-                for (field, name) in [(3, "startFreqVar"), (4, "freqSlopeVar"), (5, "idleTimeVar"), (6, "adcStartTimeVar")] {
+                for (field, name) in
+                    [(3, "startFreqVar"), (4, "freqSlopeVar"), (5, "idleTimeVar"), (6, "adcStartTimeVar")]
+                {
                     line.float(field, name)?;
                 }
                 let tx_mask = line.int_in(7, "txEnable", 0, 7)?;
@@ -254,7 +275,11 @@ pub fn parse_ti_cfg_with_lanes(text: &str, lanes: LvdsLanes) -> Result<ParsedCfg
                 let chirp_start = line.int_in(0, "chirpStartIdx", 0, 511)?;
                 let chirp_end = line.int_in(1, "chirpEndIdx", 0, 511)?;
                 if chirp_end < chirp_start {
-                    return Err(line.error(1, "chirpEndIdx", format!("{chirp_end} is before chirpStartIdx {chirp_start}")));
+                    return Err(line.error(
+                        1,
+                        "chirpEndIdx",
+                        format!("{chirp_end} is before chirpStartIdx {chirp_start}"),
+                    ));
                 }
                 let loops = line.int_in(2, "numLoops", 1, 1024)?;
                 let frames = line.int_in(3, "numFrames", 0, u32::MAX as i64)?;

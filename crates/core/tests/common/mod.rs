@@ -1,6 +1,7 @@
 //! Test-only helpers written from the format description, independent of the library's layout
 //! code, so a layout bug in the library cannot hide behind the same bug in the test.
-#![allow(dead_code)]
+#![allow(clippy::unwrap_used, missing_docs, dead_code)]
+
 
 use mmplace_core::{IqOrder, LvdsLanes, RadarConfig};
 use num_complex::Complex64;
@@ -23,7 +24,11 @@ impl Rng {
 
 /// Encode samples given as `sample(loop, slot, rx, n) -> (I, Q)` into DCA1000 bytes, following the
 /// byte-layout tables of the format reference directly.
-pub fn encode_capture(cfg: &RadarConfig, frames: usize, sample: impl Fn(usize, usize, usize, usize, usize) -> (i16, i16)) -> Vec<u8> {
+pub fn encode_capture(
+    cfg: &RadarConfig,
+    frames: usize,
+    sample: impl Fn(usize, usize, usize, usize, usize) -> (i16, i16),
+) -> Vec<u8> {
     let n_rx = cfg.rx_mask.count_ones() as usize;
     let n = cfg.adc_samples;
     let complex = cfg.adc_format.is_complex();
@@ -85,11 +90,20 @@ pub fn encode_capture(cfg: &RadarConfig, frames: usize, sample: impl Fn(usize, u
 /// The analytic beat signal of one static point target at `range_m`, azimuth `sin_theta`
 /// (positive to the left), for virtual antenna v = tx·N_rx + rx on a λ/2 array along +y:
 /// amplitude·exp(j(2π·f_b·n/f_s + φ0 − π·v·sin θ)), f_b = 2·S·R/c.
-pub fn point_target(cfg: &RadarConfig, range_m: f64, sin_theta: f64, amplitude: f64, tx: usize, rx: usize, n: usize) -> Complex64 {
+pub fn point_target(
+    cfg: &RadarConfig,
+    range_m: f64,
+    sin_theta: f64,
+    amplitude: f64,
+    tx: usize,
+    rx: usize,
+    n: usize,
+) -> Complex64 {
     let c = 299_792_458.0;
     let f_b = 2.0 * cfg.slope_hz_per_s * range_m / c;
     let v = (tx * cfg.rx_mask.count_ones() as usize + rx) as f64;
-    let phase = 2.0 * std::f64::consts::PI * f_b * n as f64 / cfg.sample_rate_hz + 0.3 - std::f64::consts::PI * v * sin_theta;
+    let phase =
+        2.0 * std::f64::consts::PI * f_b * n as f64 / cfg.sample_rate_hz + 0.3 - std::f64::consts::PI * v * sin_theta;
     Complex64::from_polar(amplitude, phase)
 }
 

@@ -1,0 +1,36 @@
+#!/usr/bin/env bash
+# Enforces the direction of the crate map (docs/ARCHITECTURE.md): the pure layers must not pull in
+# heavy or platform-bound crates, and the core must not touch files, threads or clocks.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+status=0
+
+forbid() { # crate, target, forbidden crate names...
+  local crate=$1 target=$2; shift 2
+  local tree
+  tree=$(cargo tree -p "$crate" -e normal --target "$target" --prefix none --format '{p}' 2>/dev/null | awk '{print $1}' | sort -u)
+  for bad in "$@"; do
+    if grep -qx "$bad" <<<"$tree"; then
+      echo "check-deps: $crate ($target) depends on $bad, which its layer must not use" >&2
+      cargo tree -p "$crate" -e normal --target "$target" -i "$bad" >&2 || true
+      status=1
+    fi
+  done
+}
+
+host=$(rustc -vV | sed -n 's/^host: //p')
+heavy=(tract-onnx tract-core tract-nnef clap rayon indicatif anyhow burn tokio)
+for target in "$host" wasm32-unknown-unknown wasm32-wasip1; do
+  # The core knows nothing of JS either; viz may (plotters links wasm-bindgen in the browser).
+  forbid mmplace-core "$target" "${heavy[@]}" wasm-bindgen js-sys web-sys
+  forbid mmplace-viz "$target" "${heavy[@]}"
+done
+
+# No file system, threads, processes or clocks in the core's sources (tests may use them).
+if grep -rnE 'std::(fs|thread|process|time::(Instant|SystemTime))|File::(open|create)' crates/core/src; then
+  echo "check-deps: mmplace-core must stay pure (bytes in, values out): the lines above touch the OS" >&2
+  status=1
+fi
+
+[ $status -eq 0 ] && echo "check-deps: crate layering OK"
+exit $status

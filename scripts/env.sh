@@ -1,0 +1,8 @@
+# Shared settings for the project scripts (sourced, not run).
+# Builds are cached outside the clone so repeated runs on one machine are fast; a fresh machine
+# builds from nothing in the same place.
+export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-${XDG_CACHE_HOME:-$HOME/.cache}/mmplace/target}"
+# wasm builds need SIMD: without +simd128 rustfft picks SIMD code it cannot inline (5–8× slower).
+export CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUSTFLAGS="${CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUSTFLAGS:--C target-feature=+simd128}"
+export CARGO_TARGET_WASM32_WASIP1_RUSTFLAGS="${CARGO_TARGET_WASM32_WASIP1_RUSTFLAGS:--C target-feature=+simd128}"
+export CARGO_TERM_COLOR="${CARGO_TERM_COLOR:-never}"

@@ -1,0 +1,18 @@
+#!/usr/bin/env bash
+# Runs each cargo-fuzz target for a while (default 60 s each): bash scripts/fuzz.sh [SECONDS]
+# Installs cargo-fuzz (pinned) into the build cache on first use. libFuzzer needs nightly
+# compiler flags; RUSTC_BOOTSTRAP lets the stable toolchain accept them.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+source scripts/env.sh
+seconds=${1:-60}
+tools="${XDG_CACHE_HOME:-$HOME/.cache}/mmplace/tools"
+if ! "$tools/bin/cargo-fuzz" --version 2>/dev/null | grep -q "0.13.2"; then
+  cargo install cargo-fuzz --version 0.13.2 --locked --root "$tools"
+fi
+export PATH="$tools/bin:$PATH" RUSTC_BOOTSTRAP=1
+unset CARGO_TARGET_DIR # cargo-fuzz keeps its own target under fuzz/
+for target in ti_cfg capture_reader udp_reassembly; do
+  echo "== fuzzing $target for ${seconds}s"
+  cargo fuzz run "$target" -- -max_total_time="$seconds" -max_len=8192
+done

@@ -1,0 +1,29 @@
+#!/usr/bin/env bash
+# Sets up the machine and runs every check: formatting, lints, all tests, the wasm builds of the
+# portable crates, and the crate-layering check.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash scripts/setup.sh
+source scripts/env.sh
+
+step() { echo; echo "== $*"; }
+
+step "format"
+cargo fmt --all --check
+
+step "lints"
+cargo clippy --workspace --all-targets --locked -- -D warnings
+
+step "tests"
+cargo test --workspace --locked
+
+step "wasm builds (browser and WASI) of the portable crates"
+for target in wasm32-unknown-unknown wasm32-wasip1; do
+  cargo build --locked -p mmplace-core -p mmplace-viz --target "$target"
+done
+
+step "crate layering"
+bash scripts/check-deps.sh
+
+echo
+echo "all checks passed"
