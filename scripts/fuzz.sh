@@ -14,5 +14,10 @@ export PATH="$tools/bin:$PATH" RUSTC_BOOTSTRAP=1
 unset CARGO_TARGET_DIR # cargo-fuzz keeps its own target under fuzz/
 for target in ti_cfg capture_reader udp_reassembly; do
   echo "== fuzzing $target for ${seconds}s"
-  cargo fuzz run "$target" -- -max_total_time="$seconds" -max_len=8192
+  corpus=(fuzz/corpus/$target)
+  mkdir -p "${corpus[0]}"
+  [ -d fuzz/seeds/$target ] && corpus+=(fuzz/seeds/$target)
+  extra=()
+  [ -f fuzz/$target.dict ] && extra+=(-dict=fuzz/$target.dict)
+  cargo fuzz run "$target" "${corpus[@]}" -- -max_total_time="$seconds" -max_len=8192 "${extra[@]}"
 done

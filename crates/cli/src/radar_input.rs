@@ -39,9 +39,9 @@ pub struct RadarConfigInput {
     /// Override the I/Q order the configuration implies.
     #[arg(long, value_enum)]
     pub iq: Option<IqArg>,
-    /// LVDS lanes the capture was recorded with (not stated in .cfg files).
-    #[arg(long, value_enum, default_value = "2")]
-    pub lanes: LanesArg,
+    /// LVDS lanes the capture was recorded with [default: 2 for .cfg files, as stored for JSON].
+    #[arg(long, value_enum)]
+    pub lanes: Option<LanesArg>,
 }
 
 impl RadarConfigInput {
@@ -49,17 +49,19 @@ impl RadarConfigInput {
     pub fn load(&self) -> Result<(RadarConfig, Option<ParsedCfg>)> {
         let text = std::fs::read_to_string(&self.path)
             .with_context(|| format!("cannot read radar configuration {}", self.path.display()))?;
-        let lanes = match self.lanes {
+        let lanes = self.lanes.map(|l| match l {
             LanesArg::Two => LvdsLanes::Two,
             LanesArg::Four => LvdsLanes::Four,
-        };
+        });
         let (mut config, parsed) = if self.path.extension().is_some_and(|e| e.eq_ignore_ascii_case("json")) {
             let mut c = RadarConfig::from_json(&text).with_context(|| format!("in {}", self.path.display()))?;
-            c.lanes = lanes;
+            if let Some(lanes) = lanes {
+                c.lanes = lanes;
+            }
             (c, None)
         } else {
-            let parsed =
-                parse_ti_cfg_with_lanes(&text, lanes).with_context(|| format!("in {}", self.path.display()))?;
+            let parsed = parse_ti_cfg_with_lanes(&text, lanes.unwrap_or(LvdsLanes::Two))
+                .with_context(|| format!("in {}", self.path.display()))?;
             for note in &parsed.assumptions {
                 eprintln!("note: {}: {note}", self.path.display());
             }

@@ -268,6 +268,22 @@ impl HeatmapPlan {
             other => HeatmapError::Options(other.to_string()),
         })?;
         let bad = |m: String| Err(HeatmapError::Options(m));
+        // The angle FFT needs a uniform λ/2 array: contiguous receivers, and with two
+        // transmitters (2λ apart) all four receivers, so TX2's elements continue TX1's.
+        let rx_bits = config.rx_mask >> config.rx_mask.trailing_zeros();
+        if rx_bits & (rx_bits + 1) != 0 {
+            return bad(format!(
+                "RX mask {:#06b} leaves a hole in the array; the angle FFT needs adjacent receivers",
+                config.rx_mask
+            ));
+        }
+        if layout.tx_count() > 2 || (layout.tx_count() == 2 && layout.rx() != 4) {
+            return bad(format!(
+                "{} transmitters with {} receivers do not form a uniform λ/2 array (TDM needs TX 2λ apart and all 4 RX)",
+                layout.tx_count(),
+                layout.rx()
+            ));
+        }
         let n = layout.samples();
         let v = layout.virtual_antennas();
         let o = options;

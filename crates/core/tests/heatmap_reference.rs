@@ -205,6 +205,18 @@ fn every_layout_matches_the_formula() {
     }
     let real = RadarConfig { adc_format: AdcFormat::Real, ..small_config() };
     assert_close(&real, &HeatmapOptions { range_bins: 32, ..small_options() }, 5);
-    let two_rx = RadarConfig { rx_mask: 0b0101, ..small_config() };
-    assert_close(&two_rx, &HeatmapOptions { angle_bins: 8, ..small_options() }, 6);
+    let one_tx = RadarConfig { tx_mask: 0b10, chirp_tx: vec![1], ..small_config() };
+    assert_close(&one_tx, &HeatmapOptions { angle_bins: 8, ..small_options() }, 6);
+    let three_rx = RadarConfig { rx_mask: 0b1110, tx_mask: 0b1, chirp_tx: vec![0], ..small_config() };
+    assert_close(&three_rx, &HeatmapOptions { angle_bins: 8, ..small_options() }, 7);
+}
+
+#[test]
+fn arrays_that_are_not_uniform_are_refused() {
+    // RX1 + RX3: elements λ apart with a hole; 2 TX with 2 RX: positions 0, 1, 4, 5.
+    for (rx_mask, chirp_tx) in [(0b0101u8, vec![0u8]), (0b0011, vec![0, 1])] {
+        let cfg = RadarConfig { rx_mask, chirp_tx, ..small_config() };
+        let e = HeatmapPlan::new(&cfg, &small_options()).unwrap_err();
+        assert!(e.to_string().contains("array"), "{e}");
+    }
 }

@@ -108,21 +108,40 @@ fn written_cfg_reads_back_to_the_same_config() {
     for cfg in [RadarConfig::awr1642_paper(), RadarConfig::awr1642_sdk_default()] {
         for iq in [IqOrder::IFirst, IqOrder::QFirst] {
             let original = RadarConfig { iq_order: iq, chirp_tx: vec![1, 0], ..cfg.clone() };
-            let back = parse_ti_cfg(&write_ti_cfg(&original)).unwrap().config;
-            assert_eq!(back.chirp_tx, original.chirp_tx);
-            assert_eq!(
-                (back.iq_order, back.adc_samples, back.loops_per_frame),
-                (iq, original.adc_samples, original.loops_per_frame)
-            );
-            for (a, b) in [
-                (back.start_freq_hz, original.start_freq_hz),
-                (back.slope_hz_per_s, original.slope_hz_per_s),
-                (back.sample_rate_hz, original.sample_rate_hz),
-                (back.ramp_end_time_s, original.ramp_end_time_s),
-                (back.frame_period_s, original.frame_period_s),
-            ] {
+            let back = parse_ti_cfg(&write_ti_cfg(&original).unwrap()).unwrap().config;
+            // Floats go through TI's units (GHz, µs, …) and back: equal to rounding.
+            let floats = |c: &RadarConfig| {
+                [
+                    c.start_freq_hz,
+                    c.slope_hz_per_s,
+                    c.sample_rate_hz,
+                    c.idle_time_s,
+                    c.adc_start_time_s,
+                    c.ramp_end_time_s,
+                    c.frame_period_s,
+                    c.hpf1_corner_hz,
+                    c.hpf2_corner_hz,
+                    c.rx_gain_db,
+                ]
+            };
+            for (a, b) in floats(&back).into_iter().zip(floats(&original)) {
                 assert!(close(a, b, 1e-12), "{a} vs {b}");
             }
+            // Every other field survives exactly.
+            let exact = RadarConfig {
+                start_freq_hz: original.start_freq_hz,
+                slope_hz_per_s: original.slope_hz_per_s,
+                sample_rate_hz: original.sample_rate_hz,
+                idle_time_s: original.idle_time_s,
+                adc_start_time_s: original.adc_start_time_s,
+                ramp_end_time_s: original.ramp_end_time_s,
+                frame_period_s: original.frame_period_s,
+                hpf1_corner_hz: original.hpf1_corner_hz,
+                hpf2_corner_hz: original.hpf2_corner_hz,
+                rx_gain_db: original.rx_gain_db,
+                ..back
+            };
+            assert_eq!(exact, original);
         }
     }
 }
@@ -159,7 +178,18 @@ fn inconsistent_configs_are_refused_with_the_reason() {
     let e = err(&format!("channelCfg 15 1 0\nprofileCfg 0 77 7 6 60 0 0 60 1 256 5000 0 0 30\n{GOOD_TAIL}"));
     assert!(e.to_string().contains("TX2") && e.to_string().contains("does not enable"), "{e}");
     let e = err(&format!("channelCfg 15 3 0\nprofileCfg 0 7700 7 6 60 0 0 60 1 256 5000 0 0 30\n{GOOD_TAIL}"));
-    assert!(e.to_string().contains("outside 20–100 GHz"), "{e}");
+    assert!(e.to_string().contains("outside the 57–64 and 76–81 GHz bands"), "{e}");
+    // 77 GHz + 100 MHz/µs · 60 µs = 83 GHz: the ramp leaves the band.
+    let e = err(&format!("channelCfg 15 3 0\nprofileCfg 0 77 7 6 60 0 0 100 1 256 10000 0 0 30\n{GOOD_TAIL}"));
+    assert!(e.to_string().contains("to 83.000 GHz"), "{e}");
+    let e = err(&format!(
+        "channelCfg 15 3 0\nprofileCfg 0 77 7 6 60 0 0 60 1 256 5000 0 0 30\n{GOOD_TAIL}lvdsStreamCfg -1 1 1 0\n"
+    ));
+    assert!(e.to_string().contains("enableHeader") && e.to_string().contains("HSI header"), "{e}");
+    let e = err(&format!(
+        "channelCfg 15 3 0\nprofileCfg 0 77 7 6 60 0 0 60 1 256 5000 0 0 30\n{GOOD_TAIL}lvdsStreamCfg -1 0 4 0\n"
+    ));
+    assert!(e.to_string().contains("dataFmt"), "{e}");
     let e = err(
         "channelCfg 15 3 0\nprofileCfg 0 77 7 6 60 0 0 60 1 256 5000 0 0 30\nchirpCfg 0 1 0 0 0 0 0 3\nframeCfg 0 1 16 0 50 1 0\n",
     );
@@ -174,5 +204,23 @@ fn inconsistent_configs_are_refused_with_the_reason() {
     ));
     assert!(e.to_string().contains("adcbufCfg says real"), "{e}");
     assert!(matches!(err("% nothing\n\n"), ConfigError::Missing(_)));
+    // A calibration line with the wrong count is reported, not fatal.
+    let text = format!(
+        "channelCfg 15 3 0\nprofileCfg 0 77 7 6 60 0 0 60 1 256 5000 0 0 30\n{GOOD_TAIL}compRangeBiasAndRxChanPhase 0 1 0 1\n"
+    );
+    let parsed = parse_ti_cfg(&text).unwrap();
+    assert!(parsed.calibration.is_none() && parsed.assumptions.iter().any(|a| a.contains("calibration ignored")));
+    let mut invalid = RadarConfig::awr1642_paper();
+    invalid.chirp_tx.clear();
+    assert!(write_ti_cfg(&invalid).is_err());
+    // A calibration line with the wrong count is reported, not fatal.
+    let text = format!(
+        "channelCfg 15 3 0\nprofileCfg 0 77 7 6 60 0 0 60 1 256 5000 0 0 30\n{GOOD_TAIL}compRangeBiasAndRxChanPhase 0 1 0 1\n"
+    );
+    let parsed = parse_ti_cfg(&text).unwrap();
+    assert!(parsed.calibration.is_none() && parsed.assumptions.iter().any(|a| a.contains("calibration ignored")));
+    let mut invalid = RadarConfig::awr1642_paper();
+    invalid.chirp_tx.clear();
+    assert!(write_ti_cfg(&invalid).is_err());
     assert!(matches!(err("dfeDataOutputMode 3\n"), ConfigError::Field { field_name: "modeType", .. }));
 }

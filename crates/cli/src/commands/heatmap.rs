@@ -8,7 +8,7 @@ use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 use mmplace_core::capture::pcap::for_each_udp_payload;
-use mmplace_core::capture::udp::{DATA_PORT, DatagramReassembler};
+use mmplace_core::capture::udp::{AssembledFrame, DATA_PORT, DatagramReassembler};
 use mmplace_core::heatmap::{Integration, Normalisation, Scale, Window};
 use mmplace_core::{
     CaptureError, CaptureReader, Complex32, Heatmap, HeatmapOptions, HeatmapPlan, RadarConfig, RawFrame,
@@ -114,8 +114,9 @@ impl FrameRange {
         let num = |s: &str| -> Result<u64> {
             s.trim().parse::<u64>().with_context(|| format!("`{s}` in --frames {text} is not a frame index"))
         };
+        let after = |a: u64| a.checked_add(1).with_context(|| format!("--frames {text}: frame index too large"));
         let range = if let Some((a, b)) = text.split_once("..=") {
-            FrameRange { start: if a.is_empty() { 0 } else { num(a)? }, end: Some(num(b)? + 1) }
+            FrameRange { start: if a.is_empty() { 0 } else { num(a)? }, end: Some(after(num(b)?)?) }
         } else if let Some((a, b)) = text.split_once("..") {
             FrameRange {
                 start: if a.is_empty() { 0 } else { num(a)? },
@@ -123,7 +124,7 @@ impl FrameRange {
             }
         } else {
             let a = num(text)?;
-            FrameRange { start: a, end: Some(a + 1) }
+            FrameRange { start: a, end: Some(after(a)?) }
         };
         if let Some(end) = range.end
             && end <= range.start
@@ -181,7 +182,11 @@ impl Sink {
             Format::Npy => "npy",
             Format::Png => "png",
         };
-        let is_file = out.extension().is_some_and(|e| e.eq_ignore_ascii_case(ext));
+        let out_ext = out.extension().map(|e| e.to_string_lossy().to_ascii_lowercase());
+        if let Some(other) = out_ext.as_deref().filter(|e| *e != ext && matches!(*e, "npy" | "png")) {
+            bail!("--out {} ends in .{other} but --format is {ext}", out.display());
+        }
+        let is_file = out_ext.as_deref() == Some(ext);
         if is_file && !single_frame {
             bail!(
                 "--out {} names a file, but more than one frame is selected: give a directory, or --frames N",
@@ -338,56 +343,75 @@ fn run_packets(
     let mut reassembler = DatagramReassembler::new(config.frame_bytes());
     let mut frame = RawFrame::zeroed(plan.layout());
     let bar = progress(None);
-    let mut written = 0u64;
-    let mut emit = |bytes: &[u8], index: u64, plan: &mut HeatmapPlan| -> Result<()> {
-        if !selection.contains(index) {
+    let (mut written, mut short_datagrams, mut gappy) = (0u64, 0u64, 0u64);
+    let frame_bytes = config.frame_bytes() as u64;
+    let mut emit = |f: AssembledFrame, plan: &mut HeatmapPlan| -> Result<()> {
+        if !selection.contains(f.index) {
             return Ok(());
         }
-        let mut reader = CaptureReader::with_layout(bytes, plan.layout().clone());
+        let missing: u64 = f.gaps.iter().map(|g| g.len).sum();
+        if missing > 0 {
+            gappy += 1;
+            let what = format!("frame {}: {missing} of {frame_bytes} bytes were never received (zero-filled)", f.index);
+            if args.strict {
+                bail!("{what} (--strict)");
+            }
+            if missing == frame_bytes {
+                bar.println(format!("warning: {what}; skipped"));
+                return Ok(());
+            }
+            bar.println(format!("warning: {what}"));
+        }
+        let mut reader = CaptureReader::with_layout(&f.bytes[..], plan.layout().clone());
         reader.read_frame(&mut frame)?;
-        frame.index = index;
+        frame.index = f.index;
         plan.compute(&frame, heatmap)?;
-        sink.write(index, heatmap, plan)?;
+        sink.write(f.index, heatmap, plan)?;
         written += 1;
         bar.inc(1);
         Ok(())
     };
-    let mut failure: Option<anyhow::Error> = None;
-    let summary = for_each_udp_payload(BufReader::new(file), DATA_PORT, |d| {
-        reassembler.push(d)?;
+    let summary = for_each_udp_payload(BufReader::new(file), DATA_PORT, |d| -> Result<()> {
+        if reassembler.push(d).is_err() {
+            short_datagrams += 1;
+        }
         while let Some(f) = reassembler.pop_frame() {
-            if let Err(e) = emit(&f.bytes, f.index, plan) {
-                failure.get_or_insert(e);
-            }
+            emit(f, plan)?;
         }
         Ok(())
     })
     .with_context(|| format!("reading packets from {}", path.display()))?;
-    if let Some(e) = failure {
-        return Err(e);
-    }
     let (rest, trailing, stats) = reassembler.finish();
     for f in rest {
-        emit(&f.bytes, f.index, plan)?;
+        emit(f, plan)?;
     }
     bar.finish_and_clear();
     eprintln!(
-        "{} datagrams ({} other packets, {} malformed); {} packets lost, {} late or repeated; {} bytes zero-filled in {} gaps",
+        "{} datagrams ({} other packets, {} malformed, {short_datagrams} too short); {} packets lost, {} reordered, \
+         {} late or repeated, {} with inconsistent byte counts; {} bytes zero-filled in {} gaps",
         summary.datagrams,
         summary.other_packets,
         summary.malformed_packets,
         stats.lost_packets,
+        stats.reordered_packets,
         stats.late_or_duplicate_packets,
+        stats.inconsistent_packets,
         stats.zero_filled_bytes(),
         stats.gaps.len()
     );
-    eprintln!("wrote {written} heatmaps to {}", args.out.display());
+    if stats.leading_bytes_dropped > 0 {
+        eprintln!(
+            "note: the recording starts inside a frame: its first {} bytes were dropped",
+            stats.leading_bytes_dropped
+        );
+    }
+    eprintln!("wrote {written} heatmaps to {} ({gappy} with zero-filled gaps)", args.out.display());
     if let Some(t) = trailing {
         let missing: u64 = t.gaps.iter().map(|g| g.len).sum();
         let e = CaptureError::PartialFrame {
             frame: t.index,
-            present: (config.frame_bytes() as u64 - missing) as usize,
-            frame_bytes: config.frame_bytes(),
+            present: (frame_bytes - missing) as usize,
+            frame_bytes: frame_bytes as usize,
         };
         if args.strict {
             return Err(e.into());
@@ -413,5 +437,6 @@ mod tests {
         assert_eq!(FrameRange::parse("9").unwrap(), FrameRange { start: 9, end: Some(10) });
         assert!(FrameRange::parse("7..3").is_err());
         assert!(FrameRange::parse("a..b").is_err());
+        assert!(FrameRange::parse("..=18446744073709551615").is_err());
     }
 }

@@ -31,15 +31,18 @@ fn slice(link: DataLink, data: &[u8]) -> Option<Result<SlicedPacket<'_>, ()>> {
     Some(parsed.map_err(|_| ()))
 }
 
-fn handle(
+fn handle<E: From<CaptureError>>(
     link: DataLink,
     data: &[u8],
     port: u16,
     summary: &mut PcapSummary,
-    f: &mut impl FnMut(&[u8]) -> Result<(), CaptureError>,
-) -> Result<(), CaptureError> {
+    f: &mut impl FnMut(&[u8]) -> Result<(), E>,
+) -> Result<(), E> {
     match slice(link, data) {
-        None => Err(CaptureError::Pcap(format!("link type {link:?} is not supported (Ethernet, Linux SLL or raw IP)"))),
+        None => {
+            Err(CaptureError::Pcap(format!("link type {link:?} is not supported (Ethernet, Linux SLL or raw IP)"))
+                .into())
+        }
         Some(Err(())) => {
             summary.malformed_packets += 1;
             Ok(())
@@ -58,17 +61,17 @@ fn handle(
 }
 
 /// Call `f` with the payload of every UDP datagram to `port` in a pcap or pcapng stream, in
-/// file order.
-pub fn for_each_udp_payload<R: Read>(
+/// file order. An error from `f` stops the walk and is returned as it is.
+pub fn for_each_udp_payload<R: Read, E: From<CaptureError>>(
     mut reader: R,
     port: u16,
-    mut f: impl FnMut(&[u8]) -> Result<(), CaptureError>,
-) -> Result<PcapSummary, CaptureError> {
+    mut f: impl FnMut(&[u8]) -> Result<(), E>,
+) -> Result<PcapSummary, E> {
     let mut magic = [0u8; 4];
     reader.read_exact(&mut magic).map_err(|e| CaptureError::Pcap(format!("cannot read the file magic: {e}")))?;
     let stream = Cursor::new(magic).chain(reader);
     let mut summary = PcapSummary::default();
-    let err = |e: pcap_file::PcapError| CaptureError::Pcap(e.to_string());
+    let err = |e: pcap_file::PcapError| E::from(CaptureError::Pcap(e.to_string()));
     match u32::from_le_bytes(magic) {
         0xA1B2_C3D4 | 0xD4C3_B2A1 | 0xA1B2_3C4D | 0x4D3C_B2A1 => {
             let mut pcap = PcapReader::new(stream).map_err(err)?;
@@ -97,7 +100,8 @@ pub fn for_each_udp_payload<R: Read>(
         other => {
             return Err(CaptureError::Pcap(format!(
                 "magic 0x{other:08x} is neither pcap nor pcapng (a plain DCA1000 .bin capture is read without --packets)"
-            )));
+            ))
+            .into());
         }
     }
     Ok(summary)

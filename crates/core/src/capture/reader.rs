@@ -86,7 +86,10 @@ impl<R: Read> CaptureReader<R> {
 impl<R: Read + Seek> CaptureReader<R> {
     /// Position the reader so the next frame read is frame `index`.
     pub fn seek_to_frame(&mut self, index: u64) -> Result<(), CaptureError> {
-        let offset = index * self.layout.frame_bytes() as u64;
+        let offset = index.checked_mul(self.layout.frame_bytes() as u64).ok_or_else(|| CaptureError::Io {
+            offset: u64::MAX,
+            source: std::io::Error::new(ErrorKind::InvalidInput, format!("frame {index} is beyond any capture")),
+        })?;
         self.inner.seek(SeekFrom::Start(offset)).map_err(|source| CaptureError::Io { offset, source })?;
         self.offset = offset;
         self.next_index = index;

@@ -43,10 +43,17 @@ pub struct ReassemblyStats {
     pub payload_bytes: u64,
     /// Packets missing according to the sequence numbers.
     pub lost_packets: u64,
-    /// Packets that arrived after their frame had been emitted, or repeated the last sequence
-    /// number (dropped).
+    /// Packets that arrived after an older neighbour (placed by byte count all the same).
+    pub reordered_packets: u64,
+    /// Packets dropped because they repeated a sequence number, or arrived after their frame
+    /// had been emitted.
     pub late_or_duplicate_packets: u64,
-    /// Every zero-filled gap, in stream order.
+    /// Packets dropped because their byte count disagrees with their sequence number (a
+    /// corrupt header would otherwise zero-fill or misplace whole frames).
+    pub inconsistent_packets: u64,
+    /// Bytes before the first frame boundary of a recording that started mid-frame (dropped).
+    pub leading_bytes_dropped: u64,
+    /// Every zero-filled gap inside emitted frames, in stream order.
     pub gaps: Vec<ByteGap>,
 }
 
@@ -57,135 +64,15 @@ impl ReassemblyStats {
     }
 }
 
-/// Puts datagrams together into frames of `frame_bytes`.
 #[derive(Debug)]
-pub struct DatagramReassembler {
-    frame_bytes: usize,
-    current: u64,
-    buf: Vec<u8>,
-    /// Sorted, disjoint byte ranges of `buf` that packets filled.
+struct PendingFrame {
+    index: u64,
+    bytes: Vec<u8>,
+    /// Sorted, disjoint byte ranges that packets filled.
     covered: Vec<(usize, usize)>,
-    ready: VecDeque<AssembledFrame>,
-    stats: ReassemblyStats,
-    last_seq: Option<u32>,
-    max_jump_frames: u64,
 }
 
-impl DatagramReassembler {
-    /// A reassembler for frames of `frame_bytes` bytes.
-    ///
-    /// A byte count that jumps more than 64 frames ahead is taken as a corrupt packet, not as
-    /// 64 frames of loss.
-    pub fn new(frame_bytes: usize) -> Self {
-        DatagramReassembler {
-            frame_bytes: frame_bytes.max(1),
-            current: 0,
-            buf: vec![0; frame_bytes.max(1)],
-            covered: Vec::new(),
-            ready: VecDeque::new(),
-            stats: ReassemblyStats::default(),
-            last_seq: None,
-            max_jump_frames: 64,
-        }
-    }
-
-    /// Statistics so far.
-    pub fn stats(&self) -> &ReassemblyStats {
-        &self.stats
-    }
-
-    /// Feed one datagram (header + payload).
-    pub fn push(&mut self, datagram: &[u8]) -> Result<(), CaptureError> {
-        let packet = self.stats.packets + self.stats.late_or_duplicate_packets;
-        if datagram.len() < HEADER_BYTES {
-            return Err(CaptureError::Packet {
-                packet,
-                reason: format!("{} bytes is shorter than the {HEADER_BYTES}-byte DCA1000 header", datagram.len()),
-            });
-        }
-        let seq = u32::from_le_bytes([datagram[0], datagram[1], datagram[2], datagram[3]]);
-        let mut count = [0u8; 8];
-        count[..6].copy_from_slice(&datagram[4..10]);
-        let offset = u64::from_le_bytes(count);
-        let payload = &datagram[HEADER_BYTES..];
-
-        // Sequence numbers only feed the loss count; placement is by byte count, so a packet
-        // that arrives out of order still lands in its frame if that frame is open.
-        match self.last_seq {
-            Some(last) if seq == last => {
-                self.stats.late_or_duplicate_packets += 1;
-                return Ok(());
-            }
-            Some(last) if seq < last => self.stats.lost_packets = self.stats.lost_packets.saturating_sub(1),
-            Some(last) => {
-                self.stats.lost_packets += u64::from(seq - last - 1);
-                self.last_seq = Some(seq);
-            }
-            None => self.last_seq = Some(seq),
-        }
-        if payload.is_empty() {
-            self.stats.packets += 1;
-            return Ok(());
-        }
-
-        let fb = self.frame_bytes as u64;
-        let end = offset + payload.len() as u64;
-        let frame_start = self.current * fb;
-        if end <= frame_start {
-            self.stats.late_or_duplicate_packets += 1;
-            return Ok(());
-        }
-        let last_frame = (end - 1) / fb;
-        if last_frame > self.current + self.max_jump_frames {
-            return Err(CaptureError::Packet {
-                packet,
-                reason: format!(
-                    "byte count {offset} jumps to frame {last_frame} from frame {}: corrupt header",
-                    self.current
-                ),
-            });
-        }
-        self.stats.packets += 1;
-        self.stats.payload_bytes += payload.len() as u64;
-
-        // Bytes of this payload before the current frame belong to an emitted frame: drop them.
-        let mut pos = offset.max(frame_start);
-        while pos < end {
-            let frame = pos / fb;
-            while self.current < frame {
-                self.finish_current();
-            }
-            let within = (pos - frame * fb) as usize;
-            let take = ((end - pos) as usize).min(self.frame_bytes - within);
-            let src = (pos - offset) as usize;
-            self.buf[within..within + take].copy_from_slice(&payload[src..src + take]);
-            self.cover(within, within + take);
-            pos += take as u64;
-            if self.covered == [(0, self.frame_bytes)] {
-                self.finish_current();
-            }
-        }
-        Ok(())
-    }
-
-    /// The next complete frame, if any.
-    pub fn pop_frame(&mut self) -> Option<AssembledFrame> {
-        self.ready.pop_front()
-    }
-
-    /// End of stream: the statistics, and the frame in progress if packets reached it. That
-    /// frame is incomplete (its tail was never sent) and is returned separately so the caller
-    /// can report it rather than treat it as data.
-    pub fn finish(mut self) -> (Vec<AssembledFrame>, Option<AssembledFrame>, ReassemblyStats) {
-        let trailing = if self.covered.is_empty() {
-            None
-        } else {
-            let gaps = self.gaps_of_current();
-            Some(AssembledFrame { index: self.current, bytes: std::mem::take(&mut self.buf), gaps })
-        };
-        (self.ready.into_iter().collect(), trailing, self.stats)
-    }
-
+impl PendingFrame {
     fn cover(&mut self, start: usize, end: usize) {
         self.covered.push((start, end));
         self.covered.sort_unstable();
@@ -199,8 +86,12 @@ impl DatagramReassembler {
         self.covered = merged;
     }
 
-    fn gaps_of_current(&self) -> Vec<ByteGap> {
-        let base = self.current * self.frame_bytes as u64;
+    fn is_complete(&self) -> bool {
+        self.covered == [(0, self.bytes.len())]
+    }
+
+    fn into_frame(self) -> AssembledFrame {
+        let base = self.index * self.bytes.len() as u64;
         let mut gaps = Vec::new();
         let mut cursor = 0usize;
         for &(s, e) in &self.covered {
@@ -209,19 +100,174 @@ impl DatagramReassembler {
             }
             cursor = e;
         }
-        if cursor < self.frame_bytes {
-            gaps.push(ByteGap { offset: base + cursor as u64, len: (self.frame_bytes - cursor) as u64 });
+        if cursor < self.bytes.len() {
+            gaps.push(ByteGap { offset: base + cursor as u64, len: (self.bytes.len() - cursor) as u64 });
         }
-        gaps
+        AssembledFrame { index: self.index, bytes: self.bytes, gaps }
+    }
+}
+
+/// Puts datagrams together into frames of `frame_bytes`.
+///
+/// Two frames stay open at a time, so a packet reordered across a frame boundary still lands;
+/// a frame is emitted when it is complete or when a packet for two frames later arrives.
+#[derive(Debug)]
+pub struct DatagramReassembler {
+    frame_bytes: usize,
+    open: VecDeque<PendingFrame>,
+    /// Index of the oldest frame not yet emitted; `None` before the first packet.
+    next_index: Option<u64>,
+    /// Index of the first frame of the recording.
+    start_index: Option<u64>,
+    ready: VecDeque<AssembledFrame>,
+    stats: ReassemblyStats,
+    /// Sequence number, end offset and payload length of the newest packet.
+    last: Option<(u32, u64, u64)>,
+    datagrams: u64,
+}
+
+/// Frames kept open for late packets.
+const OPEN_FRAMES: usize = 2;
+
+impl DatagramReassembler {
+    /// A reassembler for frames of `frame_bytes` bytes.
+    pub fn new(frame_bytes: usize) -> Self {
+        DatagramReassembler {
+            frame_bytes: frame_bytes.max(1),
+            open: VecDeque::new(),
+            next_index: None,
+            start_index: None,
+            ready: VecDeque::new(),
+            stats: ReassemblyStats::default(),
+            last: None,
+            datagrams: 0,
+        }
     }
 
-    fn finish_current(&mut self) {
-        let gaps = self.gaps_of_current();
-        self.stats.gaps.extend_from_slice(&gaps);
-        let bytes = std::mem::replace(&mut self.buf, vec![0; self.frame_bytes]);
-        self.ready.push_back(AssembledFrame { index: self.current, bytes, gaps });
-        self.covered.clear();
-        self.current += 1;
+    /// Statistics so far.
+    pub fn stats(&self) -> &ReassemblyStats {
+        &self.stats
+    }
+
+    /// Feed one datagram (header + payload). A datagram shorter than the header is an error
+    /// (the caller may skip it and go on); every other oddity is counted in the statistics.
+    pub fn push(&mut self, datagram: &[u8]) -> Result<(), CaptureError> {
+        let packet = self.datagrams;
+        self.datagrams += 1;
+        if datagram.len() < HEADER_BYTES {
+            return Err(CaptureError::Packet {
+                packet,
+                reason: format!("{} bytes is shorter than the {HEADER_BYTES}-byte DCA1000 header", datagram.len()),
+            });
+        }
+        let seq = u32::from_le_bytes([datagram[0], datagram[1], datagram[2], datagram[3]]);
+        let mut count = [0u8; 8];
+        count[..6].copy_from_slice(&datagram[4..10]);
+        let offset = u64::from_le_bytes(count);
+        let payload = &datagram[HEADER_BYTES..];
+        let end = offset + payload.len() as u64;
+
+        // Sequence numbers only check the byte counts and count losses; placement is by byte
+        // count, so a packet that arrives out of order still lands if its frame is open.
+        match self.last {
+            Some((last_seq, _, _)) if seq == last_seq => {
+                self.stats.late_or_duplicate_packets += 1;
+                return Ok(());
+            }
+            Some((last_seq, last_end, _)) if seq < last_seq => {
+                if end > last_end {
+                    self.stats.inconsistent_packets += 1;
+                    return Ok(());
+                }
+                self.stats.reordered_packets += 1;
+                self.stats.lost_packets = self.stats.lost_packets.saturating_sub(1);
+            }
+            Some((last_seq, last_end, last_len)) => {
+                let missing = u64::from(seq - last_seq - 1);
+                // Lost packets all carry the DCA1000's fixed payload size.
+                if offset != last_end && offset != last_end + missing * last_len {
+                    self.stats.inconsistent_packets += 1;
+                    return Ok(());
+                }
+                if offset != last_end {
+                    self.stats.lost_packets += missing;
+                }
+                self.last = Some((seq, end, payload.len() as u64));
+            }
+            None => self.last = Some((seq, end, payload.len() as u64)),
+        }
+        self.stats.packets += 1;
+        self.stats.payload_bytes += payload.len() as u64;
+        if payload.is_empty() {
+            return Ok(());
+        }
+
+        let fb = self.frame_bytes as u64;
+        // A recording that began mid-frame starts at the next frame boundary.
+        let start = *self.start_index.get_or_insert(offset.div_ceil(fb));
+        let next_index = *self.next_index.get_or_insert(start);
+        let frame_start = next_index * fb;
+        if offset < frame_start {
+            if next_index == start {
+                self.stats.leading_bytes_dropped += frame_start.min(end) - offset;
+            } else {
+                self.stats.late_or_duplicate_packets += 1;
+            }
+        }
+        let mut pos = offset.max(frame_start);
+        while pos < end {
+            let frame = pos / fb;
+            let slot = self.open_frame(frame);
+            let within = (pos - frame * fb) as usize;
+            let take = ((end - pos) as usize).min(self.frame_bytes - within);
+            let src = (pos - offset) as usize;
+            let pending = &mut self.open[slot];
+            pending.bytes[within..within + take].copy_from_slice(&payload[src..src + take]);
+            pending.cover(within, within + take);
+            pos += take as u64;
+        }
+        while self.open.len() > OPEN_FRAMES || self.open.front().is_some_and(PendingFrame::is_complete) {
+            self.emit_front();
+        }
+        Ok(())
+    }
+
+    /// Position in `open` of frame `index`, opening it (and any frames before it) if needed.
+    fn open_frame(&mut self, index: u64) -> usize {
+        let first = self.open.front().map_or(self.next_index.unwrap_or(index), |f| f.index);
+        while self.open.back().map_or(first, |f| f.index + 1) <= index {
+            let i = self.open.back().map_or(first, |f| f.index + 1);
+            self.open.push_back(PendingFrame { index: i, bytes: vec![0; self.frame_bytes], covered: Vec::new() });
+        }
+        (index - first) as usize
+    }
+
+    fn emit_front(&mut self) {
+        if let Some(pending) = self.open.pop_front() {
+            let frame = pending.into_frame();
+            self.stats.gaps.extend_from_slice(&frame.gaps);
+            self.next_index = Some(frame.index + 1);
+            self.ready.push_back(frame);
+        }
+    }
+
+    /// The next frame put together, if any (its `gaps` say what was zero-filled).
+    pub fn pop_frame(&mut self) -> Option<AssembledFrame> {
+        self.ready.pop_front()
+    }
+
+    /// End of stream: the frames still held, the statistics, and — separately — the last
+    /// frame if packets reached it but it is incomplete (its tail was never sent), so the
+    /// caller can report it rather than treat it as data.
+    pub fn finish(mut self) -> (Vec<AssembledFrame>, Option<AssembledFrame>, ReassemblyStats) {
+        let trailing = match self.open.back() {
+            Some(last) if !last.is_complete() => self.open.pop_back().map(PendingFrame::into_frame),
+            _ => None,
+        };
+        while !self.open.is_empty() {
+            self.emit_front();
+        }
+        (self.ready.into_iter().collect(), trailing, self.stats)
     }
 }
 
@@ -246,13 +292,13 @@ mod tests {
     fn in_order_stream_reassembles_exactly() {
         let stream: Vec<u8> = (0..10_000u32).map(|i| (i * 7) as u8).collect();
         let mut r = DatagramReassembler::new(1000);
+        let mut got = Vec::new();
         for p in packets(&stream, 1456) {
             r.push(&p).unwrap();
-        }
-        let mut got = Vec::new();
-        while let Some(f) = r.pop_frame() {
-            assert!(f.gaps.is_empty());
-            got.extend(f.bytes);
+            while let Some(f) = r.pop_frame() {
+                assert!(f.gaps.is_empty());
+                got.extend(f.bytes);
+            }
         }
         let (rest, trailing, stats) = r.finish();
         assert!(rest.is_empty() && trailing.is_none());
@@ -269,13 +315,15 @@ mod tests {
         for p in &ps {
             r.push(p).unwrap();
         }
-        let f0 = r.pop_frame().unwrap();
+        let (frames, trailing, stats) = r.finish();
+        assert!(trailing.is_none());
+        let f0 = &frames[0];
         assert_eq!(f0.gaps, vec![ByteGap { offset: 1500, len: 500 }]);
         assert!(f0.bytes[1500..].iter().all(|&b| b == 0));
         assert!(f0.bytes[..1500].iter().all(|&b| b == 9));
-        let f1 = r.pop_frame().unwrap();
+        let f1 = &frames[1];
         assert!(f1.gaps.is_empty() && f1.bytes.iter().all(|&b| b == 9));
-        assert_eq!(r.stats().lost_packets, 1);
+        assert_eq!(stats.lost_packets, 1);
     }
 
     #[test]
@@ -290,7 +338,7 @@ mod tests {
         let f = r.pop_frame().unwrap();
         assert!(f.gaps.is_empty());
         assert_eq!(f.bytes, stream);
-        assert_eq!(r.stats().lost_packets, 0);
+        assert_eq!((r.stats().lost_packets, r.stats().reordered_packets), (0, 1));
     }
 
     #[test]
@@ -300,10 +348,8 @@ mod tests {
         for p in packets(&stream, 1456) {
             r.push(&p).unwrap();
         }
-        assert_eq!(r.pop_frame().unwrap().index, 0);
-        assert_eq!(r.pop_frame().unwrap().index, 1);
-        assert!(r.pop_frame().is_none());
-        let (_, trailing, _) = r.finish();
+        let (frames, trailing, _) = r.finish();
+        assert_eq!(frames.iter().map(|f| f.index).collect::<Vec<_>>(), vec![0, 1]);
         let t = trailing.unwrap();
         assert_eq!((t.index, t.gaps[0].len), (2, 500));
     }
@@ -312,6 +358,66 @@ mod tests {
     fn garbage_is_an_error() {
         let mut r = DatagramReassembler::new(1000);
         assert!(r.push(&[1, 2, 3]).is_err());
-        assert!(r.push(&encode_datagram(1, 1 << 40, &[0; 10])).is_err());
+        r.push(&encode_datagram(1, 0, &[1; 100])).unwrap();
+        // A corrupt byte count (not what the sequence number implies) is dropped, not obeyed.
+        r.push(&encode_datagram(2, 1 << 40, &[2; 100])).unwrap();
+        r.push(&encode_datagram(3, 100, &[3; 100])).unwrap();
+        assert_eq!(r.stats().inconsistent_packets, 1);
+        let (frames, trailing, _) = r.finish();
+        assert!(frames.is_empty());
+        assert_eq!(trailing.unwrap().gaps, vec![ByteGap { offset: 200, len: 800 }]);
+    }
+
+    #[test]
+    fn header_fields_are_read_as_the_dca1000_writes_them() {
+        // Packet 2 of a stream, written out by hand: seq 2 (u32 LE), byte count 1456 (u48 LE).
+        let mut p2 = vec![0x02, 0x00, 0x00, 0x00, 0xB0, 0x05, 0x00, 0x00, 0x00, 0x00];
+        p2.extend([7u8; 1456]);
+        let mut p1 = vec![0x01, 0, 0, 0, 0, 0, 0, 0, 0, 0];
+        p1.extend([5u8; 1456]);
+        let mut r = DatagramReassembler::new(2912);
+        r.push(&p1).unwrap();
+        r.push(&p2).unwrap();
+        let f = r.pop_frame().unwrap();
+        assert!(f.bytes[..1456].iter().all(|&b| b == 5) && f.bytes[1456..].iter().all(|&b| b == 7));
+    }
+
+    #[test]
+    fn reordering_across_a_frame_boundary_is_not_lost() {
+        let stream: Vec<u8> = (0..4000u32).map(|i| (i % 241) as u8).collect();
+        let mut ps = packets(&stream, 500);
+        ps.swap(3, 4); // bytes 1500..2000 (frame 0) arrive after 2000..2500 (frame 1)
+        let mut r = DatagramReassembler::new(2000);
+        for p in &ps {
+            r.push(p).unwrap();
+        }
+        let (mut frames, trailing, stats) = r.finish();
+        while let Some(f) = frames.first() {
+            if f.index == 0 {
+                break;
+            }
+            frames.remove(0);
+        }
+        assert!(trailing.is_none());
+        assert_eq!(stats.reordered_packets, 1);
+        assert_eq!(stats.lost_packets, 0);
+        let joined: Vec<u8> = frames.iter().flat_map(|f| f.bytes.clone()).collect();
+        assert_eq!(joined, stream);
+    }
+
+    #[test]
+    fn recording_that_starts_mid_frame_begins_at_the_next_frame() {
+        let stream: Vec<u8> = (0..5000u32).map(|i| (i % 199) as u8).collect();
+        let mut r = DatagramReassembler::new(1000);
+        // The capture started at byte 1300: packets from there on, numbered from 1.
+        for (i, c) in stream[1300..].chunks(400).enumerate() {
+            r.push(&encode_datagram(i as u32 + 1, 1300 + (i * 400) as u64, c)).unwrap();
+        }
+        let (frames, trailing, stats) = r.finish();
+        assert!(trailing.is_none());
+        assert_eq!(stats.leading_bytes_dropped, 700);
+        assert_eq!(frames.iter().map(|f| f.index).collect::<Vec<_>>(), vec![2, 3, 4]);
+        assert_eq!(frames[0].bytes, &stream[2000..3000]);
+        assert!(frames.iter().all(|f| f.gaps.is_empty()));
     }
 }

@@ -180,7 +180,7 @@ impl RadarConfig {
             adc_samples: 256,
             idle_time_s: 7e-6,
             adc_start_time_s: 6e-6,
-            ramp_end_time_s: 60e-6,
+            ramp_end_time_s: 57.14e-6,
             loops_per_frame: 128,
             ..Self::awr1642_paper()
         }
@@ -252,8 +252,8 @@ impl RadarConfig {
             ));
         }
         let sweep = self.slope_hz_per_s * self.ramp_end_time_s;
-        if sweep > 5e9 {
-            return bad(format!("the ramp sweeps {:.2} GHz, more than 5 GHz", sweep / 1e9));
+        if sweep > 4e9 * 1.001 {
+            return bad(format!("the ramp sweeps {:.2} GHz, more than the devices' 4 GHz", sweep / 1e9));
         }
         if self.rx_mask == 0 || self.rx_mask > 0b1111 {
             return bad(format!("RX mask {} must enable 1–4 receivers (1–15)", self.rx_mask));

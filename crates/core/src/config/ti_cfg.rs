@@ -215,6 +215,13 @@ pub fn parse_ti_cfg_with_lanes(text: &str, lanes: LvdsLanes) -> Result<ParsedCfg
                 // xWR16xx SDK ≥ 2 has a subFrameIdx first; xWR14xx SDK 1.x does not.
                 line.expect_fields(&[4, 5], "4 or 5")?;
                 let o = line.args.len() - 4;
+                if o == 0 && lanes == LvdsLanes::Two {
+                    assumptions.push(format!(
+                        "line {}: adcbufCfg without subFrameIdx is the xWR14xx SDK 1.x form; \
+                         a capture from a 4-lane device needs the 4-lane layout (--lanes 4)",
+                        line.number
+                    ));
+                }
                 let real = line.int_in(o, "adcOutputFmt", 0, 1)? == 1;
                 let iq = match line.int_in(o + 1, "SampleSwap", 0, 1)? {
                     0 => IqOrder::IFirst,
@@ -295,6 +302,44 @@ pub fn parse_ti_cfg_with_lanes(text: &str, lanes: LvdsLanes) -> Result<ParsedCfg
                 frame = Some(Frame { line: line.number, chirp_start, chirp_end, loops, frames, period_ms });
             }
             "compRangeBiasAndRxChanPhase" => calibration_line = Some(line),
+            "lvdsStreamCfg" => {
+                // The DCA1000 reader expects plain ADC samples: no per-chirp HSI header (52 bytes
+                // and padding to 256), no CP/CQ data, no software data.
+                line.expect_fields(&[4], "4")?;
+                if line.int_in(1, "enableHeader", 0, 1)? == 1 {
+                    return Err(line.error(
+                        1,
+                        "enableHeader",
+                        "the HSI header is on; record raw ADC with `lvdsStreamCfg -1 0 1 0`",
+                    ));
+                }
+                let fmt = line.int_in(2, "dataFmt", 0, 4)?;
+                if fmt > 1 {
+                    return Err(line.error(
+                        2,
+                        "dataFmt",
+                        format!("format {fmt} mixes CP/CQ data into the stream; only 1 (ADC) is plain raw data"),
+                    ));
+                }
+                if fmt == 0 {
+                    assumptions.push(format!(
+                        "line {}: lvdsStreamCfg streams no ADC data (dataFmt 0); a capture must come from another tool",
+                        line.number
+                    ));
+                }
+                if line.int_in(3, "enableSW", 0, 1)? == 1 {
+                    return Err(line.error(
+                        3,
+                        "enableSW",
+                        "software (processed) data is interleaved with the ADC data; disable it",
+                    ));
+                }
+                other_commands.push(OtherCommand {
+                    line: line.number,
+                    command: command.to_string(),
+                    args: line.args.iter().map(|s| s.to_string()).collect(),
+                });
+            }
             _ => {
                 if !KNOWN_UNUSED.contains(&command) && !command.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
                     return Err(ConfigError::Field {
@@ -399,7 +444,16 @@ pub fn parse_ti_cfg_with_lanes(text: &str, lanes: LvdsLanes) -> Result<ParsedCfg
         other => other,
     })?;
 
-    let calibration = calibration_line.map(|line| parse_calibration(&line, &config)).transpose()?;
+    // A calibration line that does not fit is reported, not fatal: it only matters when the
+    // caller asks for calibration.
+    let calibration = match calibration_line.map(|line| parse_calibration(&line, &config)) {
+        Some(Ok(c)) => Some(c),
+        Some(Err(e)) => {
+            assumptions.push(format!("calibration ignored: {e}"));
+            None
+        }
+        None => None,
+    };
     Ok(ParsedCfg { config, calibration, other_commands, assumptions })
 }
 
@@ -423,8 +477,10 @@ fn parse_calibration(line: &Line, config: &RadarConfig) -> Result<RxChannelCalib
 }
 
 /// Write `config` as a complete SDK-style `.cfg` (the commands this reader interprets, plus the
-/// start/stop and LVDS-streaming lines a radar needs to produce a plain raw capture).
-pub fn write_ti_cfg(config: &RadarConfig) -> String {
+/// start/stop and LVDS-streaming lines a radar needs to produce a plain raw capture). The lane
+/// layout is not part of the format. Refuses a configuration that does not validate.
+pub fn write_ti_cfg(config: &RadarConfig) -> Result<String, ConfigError> {
+    config.validate()?;
     fn nearest(table: &[f64; 4], value: f64) -> usize {
         (0..4).min_by(|&a, &b| (table[a] - value).abs().total_cmp(&(table[b] - value).abs())).unwrap_or(0)
     }
@@ -472,7 +528,7 @@ pub fn write_ti_cfg(config: &RadarConfig) -> String {
         fmt_num(config.frame_period_s * 1e3)
     ));
     out.push_str("lvdsStreamCfg -1 0 1 0\nsensorStart\n");
-    out
+    Ok(out)
 }
 
 /// Shortest decimal that reads back to the same f64.

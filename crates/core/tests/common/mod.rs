@@ -2,7 +2,6 @@
 //! code, so a layout bug in the library cannot hide behind the same bug in the test.
 #![allow(clippy::unwrap_used, missing_docs, dead_code)]
 
-
 use mmplace_core::{IqOrder, LvdsLanes, RadarConfig};
 use num_complex::Complex64;
 
