@@ -203,7 +203,7 @@ fn recorded_packet_stream_reassembles_to_the_capture() {
     assert!(trailing.is_none());
     assert_eq!(frames.len(), 3);
     assert_eq!(stats.lost_packets, 1);
-    assert_eq!(stats.zero_filled_bytes(), (lost.len() - 10) as u64);
+    assert_eq!(stats.missing_bytes(), (lost.len() - 10) as u64);
     let mut expected = bytes.clone();
     expected[5824..7280].fill(0);
     let joined: Vec<u8> = frames.iter().flat_map(|f| f.bytes.clone()).collect();

@@ -396,7 +396,7 @@ fn run_packets(
         stats.reordered_packets,
         stats.late_or_duplicate_packets,
         stats.inconsistent_packets,
-        stats.zero_filled_bytes(),
+        stats.missing_bytes(),
         stats.gaps.len()
     );
     if stats.leading_bytes_dropped > 0 {

@@ -53,13 +53,15 @@ pub struct ReassemblyStats {
     pub inconsistent_packets: u64,
     /// Bytes before the first frame boundary of a recording that started mid-frame (dropped).
     pub leading_bytes_dropped: u64,
-    /// Every zero-filled gap inside emitted frames, in stream order.
+    /// Frames of which no packet arrived at all (skipped, not emitted).
+    pub skipped_frames: u64,
+    /// Every gap, in stream order: zero-filled inside emitted frames, or whole skipped frames.
     pub gaps: Vec<ByteGap>,
 }
 
 impl ReassemblyStats {
-    /// Total zero-filled bytes.
-    pub fn zero_filled_bytes(&self) -> u64 {
+    /// Total bytes never received (zero-filled or in skipped frames).
+    pub fn missing_bytes(&self) -> u64 {
         self.gaps.iter().map(|g| g.len).sum()
     }
 }
@@ -234,6 +236,18 @@ impl DatagramReassembler {
 
     /// Position in `open` of frame `index`, opening it (and any frames before it) if needed.
     fn open_frame(&mut self, index: u64) -> usize {
+        // Whole frames without a single packet (a long outage) are skipped and counted, not
+        // emitted as zeros: that would be invented data, and unbounded memory.
+        let next_new = self.open.back().map_or(self.next_index.unwrap_or(index), |f| f.index + 1);
+        if index > next_new + OPEN_FRAMES as u64 {
+            while !self.open.is_empty() {
+                self.emit_front();
+            }
+            let fb = self.frame_bytes as u64;
+            self.stats.skipped_frames += index - next_new;
+            self.stats.gaps.push(ByteGap { offset: next_new * fb, len: (index - next_new) * fb });
+            self.next_index = Some(index);
+        }
         let first = self.open.front().map_or(self.next_index.unwrap_or(index), |f| f.index);
         while self.open.back().map_or(first, |f| f.index + 1) <= index {
             let i = self.open.back().map_or(first, |f| f.index + 1);
@@ -366,6 +380,18 @@ mod tests {
         let (frames, trailing, _) = r.finish();
         assert!(frames.is_empty());
         assert_eq!(trailing.unwrap().gaps, vec![ByteGap { offset: 200, len: 800 }]);
+    }
+
+    #[test]
+    fn long_outage_skips_frames_instead_of_inventing_them() {
+        let mut r = DatagramReassembler::new(100);
+        r.push(&encode_datagram(1, 0, &[1; 100])).unwrap();
+        // 10^6 packets of 100 bytes lost: consistent with the sequence numbers.
+        r.push(&encode_datagram(1_000_002, 100_000_100, &[2; 100])).unwrap();
+        let (frames, trailing, stats) = r.finish();
+        assert!(trailing.is_none());
+        assert_eq!(frames.iter().map(|f| f.index).collect::<Vec<_>>(), vec![0, 1_000_001]);
+        assert_eq!((stats.skipped_frames, stats.lost_packets), (1_000_000, 1_000_000));
     }
 
     #[test]
