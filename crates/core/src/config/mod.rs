@@ -219,14 +219,21 @@ impl RadarConfig {
                 return bad(format!("{name} is {v}"));
             }
         }
-        if !(20e9..=100e9).contains(&self.start_freq_hz) {
-            return bad(format!("start frequency {:.3} GHz is outside 20–100 GHz", self.start_freq_hz / 1e9));
+        // TI's bands: 57–64 GHz (xWR6x) and 76–81 GHz (xWR1x); the whole ramp must stay inside.
+        let ramp_top = self.start_freq_hz + self.slope_hz_per_s.max(0.0) * self.ramp_end_time_s.max(0.0);
+        let in_band = |lo: f64, hi: f64| self.start_freq_hz >= lo * 0.999 && ramp_top <= hi * 1.001;
+        if !(in_band(57e9, 64e9) || in_band(76e9, 81e9)) {
+            return bad(format!(
+                "the ramp runs from {:.3} to {:.3} GHz, outside the 57–64 and 76–81 GHz bands",
+                self.start_freq_hz / 1e9,
+                ramp_top / 1e9
+            ));
         }
         if !(self.slope_hz_per_s > 0.0 && self.slope_hz_per_s <= 300e12) {
             return bad(format!("slope {:.3} MHz/µs must be in (0, 300]", self.slope_hz_per_s / 1e12));
         }
-        if !(self.sample_rate_hz > 0.0 && self.sample_rate_hz <= 50e6) {
-            return bad(format!("sample rate {:.1} ksps must be in (0, 50000]", self.sample_rate_hz / 1e3));
+        if !(self.sample_rate_hz > 0.0 && self.sample_rate_hz <= 25e6) {
+            return bad(format!("sample rate {:.1} ksps must be in (0, 25000]", self.sample_rate_hz / 1e3));
         }
         if self.adc_samples == 0 || self.adc_samples > 8192 {
             return bad(format!("{} ADC samples per chirp (must be 1–8192)", self.adc_samples));
