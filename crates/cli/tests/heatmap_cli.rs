@@ -212,6 +212,11 @@ fn bad_input_gives_clear_errors() {
     let mut args = heatmap_args(cap_s, cfg_s, out_s);
     args.push("--phase-calibration");
     fails_with(args, "no compRangeBiasAndRxChanPhase");
+
+    let png_name = dir.path().join("x.png");
+    let mut args = heatmap_args(cap_s, cfg_s, png_name.to_str().unwrap());
+    args.extend(["--frames", "0", "--format", "npy"]);
+    fails_with(args, "ends in .png but --format is npy");
 }
 
 #[test]
@@ -300,4 +305,31 @@ fn recorded_udp_packets_give_the_same_heatmaps_as_the_bin() {
     }
     // Frame 0 lost a packet: still written (zero-filled), but not identical.
     assert_ne!(std::fs::read(from_bin.join("00000.npy")).unwrap(), std::fs::read(from_pcap.join("00000.npy")).unwrap());
+}
+
+#[test]
+fn json_config_keeps_its_lane_layout() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = mmplace(&[
+        "radar-config",
+        "--radar-config",
+        fixture("point_targets.cfg").to_str().unwrap(),
+        "--lanes",
+        "4",
+        "--json",
+    ]);
+    assert!(o.status.success());
+    let json = dir.path().join("four.json");
+    std::fs::write(&json, &o.stdout).unwrap();
+    assert!(String::from_utf8_lossy(&o.stdout).contains("\"lanes\": \"four\""));
+    // Read without --lanes: the stored 4-lane layout is used, so the 2-lane fixture decodes
+    // differently (and the targets are no longer where they were).
+    let (a, b) = (dir.path().join("a.npy"), dir.path().join("b.npy"));
+    let cap = fixture("point_targets.bin");
+    for (cfg, out) in [(fixture("point_targets.cfg"), &a), (json, &b)] {
+        let mut args = heatmap_args(cap.to_str().unwrap(), cfg.to_str().unwrap(), out.to_str().unwrap());
+        args.extend(["--frames", "0"]);
+        assert!(mmplace(&args).status.success());
+    }
+    assert_ne!(std::fs::read(a).unwrap(), std::fs::read(b).unwrap());
 }
