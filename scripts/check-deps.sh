@@ -24,13 +24,16 @@ for target in "$host" wasm32-unknown-unknown wasm32-wasip1; do
   # The core knows nothing of JS either; viz may (plotters links wasm-bindgen in the browser).
   forbid mmplace-core "$target" "${heavy[@]}" wasm-bindgen js-sys web-sys
   forbid mmplace-viz "$target" "${heavy[@]}"
+  forbid mmplace-sim "$target" "${heavy[@]}" wasm-bindgen js-sys web-sys
 done
 
-# No file system, threads, processes or clocks in the core's sources (tests may use them).
-if grep -rnE 'std::(fs|thread|process|time::(Instant|SystemTime))|File::(open|create)' crates/core/src; then
-  echo "check-deps: mmplace-core must stay pure (bytes in, values out): the lines above touch the OS" >&2
-  status=1
-fi
+# No file system, threads, processes or clocks in the pure crates' sources (tests may use them).
+for crate in core sim; do
+  if grep -rnE 'std::(fs|thread|process|time::(Instant|SystemTime))|File::(open|create)' crates/$crate/src; then
+    echo "check-deps: mmplace-$crate must stay pure (values in, values out): the lines above touch the OS" >&2
+    status=1
+  fi
+done
 
 [ $status -eq 0 ] && echo "check-deps: crate layering OK"
 exit $status

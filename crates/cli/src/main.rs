@@ -22,6 +22,10 @@ enum Command {
     Heatmap(commands::heatmap::HeatmapArgs),
     /// Read a radar configuration (TI .cfg or JSON) and print it with its derived values.
     RadarConfig(commands::radar_config::RadarConfigArgs),
+    /// Simulate one sequence: DCA1000 capture, .cfg, poses, turntable log (and previews).
+    Simulate(commands::simulate::SimulateArgs),
+    /// Generate the synthetic milliSonic-style benchmark (mini or standard preset).
+    Dataset(commands::simulate::DatasetArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -29,6 +33,8 @@ fn main() -> std::process::ExitCode {
     let result = match cli.command {
         Command::Heatmap(args) => commands::heatmap::run(args),
         Command::RadarConfig(args) => commands::radar_config::run(args),
+        Command::Simulate(args) => commands::simulate::run_simulate(args),
+        Command::Dataset(args) => commands::simulate::run_dataset(args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -299,20 +299,25 @@ fn parking_hall(b: &mut Builder, grid: &StreetGrid, seed: u64) {
         let d = (e - a).normalize_or_zero();
         b.wall(a, e, DVec2::new(-d.y, d.x), 3.0, 0.6);
     }
-    // Pillars on an 8 m grid, kept out of the aisles.
     let aisle = |x: f64, y: f64| {
         (0..3).any(|j| (y - grid.node(0, j).y).abs() < 3.5) || (0..3).any(|i| (x - grid.node(i, 0).x).abs() < 3.5)
     };
-    let mut x = 8.0 + rng.random_range(-1.0..1.0);
-    while x < w - 2.0 {
-        let mut y = 8.0;
-        while y < h - 2.0 {
-            if !aisle(x, y) {
-                b.pillar(DVec2::new(x, y), 0.6);
+    // Pillars every three bays along the edges of the aisles and at the back of the bays.
+    for j in 0..3 {
+        let y_aisle = grid.node(0, j).y;
+        for dy in [-3.3, 3.3, -9.0, 9.0] {
+            let y = y_aisle + dy;
+            if y < 1.5 || y > h - 1.5 {
+                continue;
             }
-            y += 8.0;
+            let mut x = 2.0 + rng.random_range(0.0..1.0);
+            while x < w - 1.5 {
+                if !(0..3).any(|i| (x - grid.node(i, 0).x).abs() < 3.5) {
+                    b.pillar(DVec2::new(x, y), 0.6);
+                }
+                x += 7.8;
+            }
         }
-        x += 8.0;
     }
     // Car slots in rows along the aisles, nose to the aisle.
     for j in 0..3 {

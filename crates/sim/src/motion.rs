@@ -72,7 +72,8 @@ impl Path {
             let (a, b, c) = (w[0], w[1], w[2]);
             let (d1, d2) = ((b - a).normalize_or_zero(), (c - b).normalize_or_zero());
             let turn = d1.perp_dot(d2).atan2(d1.dot(d2));
-            if turn.abs() < 1e-3 {
+            // Straight on, or turning back (a U-turn is made on the spot, not as a huge arc).
+            if turn.abs() < 1e-3 || turn.abs() > 2.6 || radius <= 0.0 {
                 points.push(b);
                 continue;
             }

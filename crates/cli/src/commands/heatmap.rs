@@ -226,7 +226,7 @@ impl Sink {
     }
 }
 
-fn render_png(index: u64, heatmap: &Heatmap, plan: &HeatmapPlan) -> Result<Vec<u8>> {
+pub(crate) fn render_png(index: u64, heatmap: &Heatmap, plan: &HeatmapPlan) -> Result<Vec<u8>> {
     let linear: Vec<f32> = if plan.options().scale == Scale::Decibel {
         heatmap.values.iter().map(|db| 10f32.powf(db / 20.0)).collect()
     } else {
