@@ -208,3 +208,24 @@ fn same_seed_same_bytes_other_seed_other_noise() {
     assert_eq!(a, b);
     assert_ne!(a, c);
 }
+
+#[test]
+fn a_mirror_wall_adds_the_image_method_ghost() {
+    use mmplace_sim::world::Mirror;
+    let cfg = config(4);
+    let target = point(DVec2::new(10.0, 0.0), 5.0);
+    let mut objects = set(&[target], &[]);
+    // A smooth wall along y = 5 m: the double-bounce ghost sits at the target's mirror image
+    // (10, 10): 14.1 m away at 45° to the left.
+    objects.mirrors.push(Mirror { a: DVec2::new(-20.0, 5.0), b: DVec2::new(30.0, 5.0), reflectivity: 0.7 });
+    let with = FrontEndSpec { multipath: true, ..quiet() };
+    let without = FrontEndSpec { multipath: false, ..quiet() };
+    let (er, ec) = expected_cell(&cfg, 200f64.sqrt(), 45f64.to_radians());
+    let (h_with, _) = heatmap(&cfg, &frame(&cfg, with, &objects, &[], 8));
+    let (h_without, _) = heatmap(&cfg, &frame(&cfg, without, &objects, &[], 8));
+    let (ghost, clean) = (peak_near(&h_with, er, ec), peak_near(&h_without, er, ec));
+    assert!(ghost > 30.0 * clean, "ghost {ghost} vs {clean} without multipath");
+    // Still weaker than the direct return.
+    let (tr, tc) = expected_cell(&cfg, 10.0, 0.0);
+    assert!(ghost < peak_near(&h_with, tr, tc));
+}
