@@ -13,7 +13,7 @@ fn main() {
     let route = if area == Area::Parking {
         mmplace_sim::areas::parking_route(0)
     } else {
-        Route::random_loop(&grid, (3, 3), 400.0, &HashSet::new(), &[], 1)
+        Route::random_loop(&grid, (3, 3), 400.0, &HashSet::new(), (1, 0), 1)
     };
     let path = mmplace_sim::motion::Path::rounded(&route.waypoints(&grid), 4.0);
     let spec = SequenceSpec {

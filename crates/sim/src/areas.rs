@@ -8,7 +8,7 @@ use glam::DVec2;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use crate::world::{Area, Builder, Kind, StreetGrid, World, cell_seed};
+use crate::world::{Area, Builder, StreetGrid, World, cell_seed};
 
 /// Street-grid geometry of an area.
 pub fn street_grid(area: Area) -> StreetGrid {
@@ -16,7 +16,7 @@ pub fn street_grid(area: Area) -> StreetGrid {
         Area::Campus => StreetGrid { origin: DVec2::ZERO, block: DVec2::new(64.0, 56.0), nodes: (12, 12) },
         Area::City => StreetGrid { origin: DVec2::ZERO, block: DVec2::new(96.0, 48.0), nodes: (10, 14) },
         // Parking aisles: a ring and a middle aisle through the hall.
-        Area::Parking => StreetGrid { origin: DVec2::new(6.0, 7.0), block: DVec2::new(26.0, 17.0), nodes: (3, 3) },
+        Area::Parking => StreetGrid { origin: DVec2::new(7.5, 10.5), block: DVec2::new(26.0, 21.0), nodes: (3, 3) },
     }
 }
 
@@ -41,24 +41,24 @@ impl Route {
         self.nodes.windows(2).map(|w| if w[0] < w[1] { (w[0], w[1]) } else { (w[1], w[0]) }).collect()
     }
 
-    /// A closed loop of about `length_m` metres: a walk on the grid from `start` that prefers
-    /// edges outside `avoid`, then returns to its start by the shortest grid path. The first
-    /// `shared` nodes are taken from `prefix` (for routes that overlap an earlier one).
+    /// A closed loop of about `length_m` metres: a walk on the grid from `start`, arriving
+    /// with `heading` (a unit grid step it will not reverse; (0, 0) for none), that prefers
+    /// edges outside `avoid`, then returns to its start by the shortest grid path.
     pub fn random_loop(
         grid: &StreetGrid,
         start: (i32, i32),
         length_m: f64,
         avoid: &HashSet<Edge>,
-        prefix: &[(i32, i32)],
+        heading: (i32, i32),
         seed: u64,
     ) -> Route {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let edge_len = |a: (i32, i32), b: (i32, i32)| grid.node(a.0, a.1).distance(grid.node(b.0, b.1));
-        let mut nodes: Vec<(i32, i32)> = if prefix.is_empty() { vec![start] } else { prefix.to_vec() };
-        let mut used: HashSet<Edge> = Route { nodes: nodes.clone() }.edges();
-        let mut length: f64 = nodes.windows(2).map(|w| edge_len(w[0], w[1])).sum();
-        let origin = nodes[0];
-        let mut heading = (1, 0);
+        let mut nodes: Vec<(i32, i32)> = vec![start];
+        let mut used: HashSet<Edge> = HashSet::new();
+        let mut length = 0.0;
+        let origin = start;
+        let mut heading = heading;
         while length < length_m * 0.6 {
             let here = *nodes.last().unwrap_or(&origin);
             let mut options: Vec<((i32, i32), f64)> = [(1, 0), (-1, 0), (0, 1), (0, -1)]
@@ -111,7 +111,11 @@ impl Route {
     }
 }
 
-const ROAD_HALF_WIDTH_M: f64 = 4.0;
+/// Carriageway half-width: the route's corridor (hard revisits stray up to 3 m) plus a lane of
+/// moving traffic beside it.
+const ROAD_HALF_WIDTH_M: f64 = 6.0;
+/// Kerb line: a kerbside parking lane lies between the carriageway and the kerb.
+const KERB_M: f64 = ROAD_HALF_WIDTH_M + 2.0;
 
 /// Generate the world of `area` around `routes` (polylines, m): every block a route passes
 /// (and the blocks beside it) is built.
@@ -161,24 +165,24 @@ pub fn generate(area: Area, seed: u64, routes: &[Vec<DVec2>]) -> World {
 fn street_edge(b: &mut Builder, a: DVec2, e: DVec2, inward: DVec2, city: bool) {
     let d = (e - a).normalize_or_zero();
     let len = a.distance(e);
-    let (start, end) = (ROAD_HALF_WIDTH_M + 3.0, len - ROAD_HALF_WIDTH_M - 3.0);
+    let (start, end) = (KERB_M + 3.0, len - KERB_M - 3.0);
     if end <= start {
         return;
     }
     let at = |s: f64, off: f64| a + d * s + inward * off;
-    b.curb(at(start - 3.0, ROAD_HALF_WIDTH_M), at(end + 3.0, ROAD_HALF_WIDTH_M), -inward);
+    b.curb(at(start - 3.0, KERB_M), at(end + 3.0, KERB_M), -inward);
     // Light poles at regular spacing with a random phase.
     let spacing = b.rng.random_range(22.0..34.0);
     let mut s = start + b.rng.random_range(0.0..spacing);
     while s < end {
-        b.pole(at(s, ROAD_HALF_WIDTH_M + 1.0));
+        b.pole(at(s, KERB_M + 0.6));
         s += spacing * b.rng.random_range(0.9..1.1);
     }
     if b.rng.random_bool(if city { 0.25 } else { 0.5 }) {
         let spacing = b.rng.random_range(6.0..9.0);
         let mut s = start + b.rng.random_range(0.0..spacing);
         while s < end {
-            b.tree(at(s, ROAD_HALF_WIDTH_M + 2.5));
+            b.tree(at(s, KERB_M + 1.8));
             s += spacing * b.rng.random_range(0.85..1.15);
         }
     }
@@ -186,19 +190,19 @@ fn street_edge(b: &mut Builder, a: DVec2, e: DVec2, inward: DVec2, city: bool) {
         for _ in 0..b.rng.random_range(2..6) {
             let s = b.rng.random_range(start..end);
             let r = b.rng.random_range(0.6..1.2);
-            b.bush(at(s, ROAD_HALF_WIDTH_M + 3.5), r);
+            b.bush(at(s, KERB_M + 2.8), r);
         }
     }
     if b.rng.random_bool(0.25) {
         let s0 = b.rng.random_range(start..end);
         for k in 0..b.rng.random_range(3..7) {
-            b.bollard(at((s0 + k as f64 * 1.5).min(end), ROAD_HALF_WIDTH_M + 0.6));
+            b.bollard(at((s0 + k as f64 * 1.5).min(end), KERB_M + 0.4));
         }
     }
     if b.rng.random_bool(0.2) {
         let s0 = b.rng.random_range(start..(start + end) / 2.0);
         let s1 = (s0 + b.rng.random_range(10.0..30.0)).min(end);
-        b.fence(at(s0, ROAD_HALF_WIDTH_M + 5.0), at(s1, ROAD_HALF_WIDTH_M + 5.0));
+        b.fence(at(s0, KERB_M + 4.0), at(s1, KERB_M + 4.0));
     }
     // Kerbside parking: slots every 5.5 m along part of the edge.
     if b.rng.random_bool(if city { 0.8 } else { 0.3 }) {
@@ -207,7 +211,7 @@ fn street_edge(b: &mut Builder, a: DVec2, e: DVec2, inward: DVec2, city: bool) {
         let mut s = s0;
         let yaw = d.to_angle();
         while s + 5.5 < s1 {
-            b.slots.push(crate::world::ParkingSlot { centre: at(s + 2.75, ROAD_HALF_WIDTH_M - 1.1), yaw_rad: yaw });
+            b.slots.push(crate::world::ParkingSlot { centre: at(s + 2.75, ROAD_HALF_WIDTH_M + 1.0), yaw_rad: yaw });
             s += 5.5;
         }
     }
@@ -226,7 +230,7 @@ fn campus_block(b: &mut Builder, lo: DVec2, hi: DVec2) {
     for (a, e, inward) in block_edges(lo, hi) {
         street_edge(b, a, e, inward, false);
     }
-    let inset = |b: &mut Builder| b.rng.random_range(10.0..16.0);
+    let inset = |b: &mut Builder| b.rng.random_range(14.0..20.0);
     if b.rng.random_bool(0.75) {
         let (x0, y0) = (lo.x + inset(b), lo.y + inset(b));
         let (x1, y1) = (hi.x - inset(b), hi.y - inset(b));
@@ -251,7 +255,7 @@ fn campus_block(b: &mut Builder, lo: DVec2, hi: DVec2) {
         // A lawn with scattered trees.
         for _ in 0..b.rng.random_range(5..12) {
             let p =
-                DVec2::new(b.rng.random_range(lo.x + 10.0..hi.x - 10.0), b.rng.random_range(lo.y + 10.0..hi.y - 10.0));
+                DVec2::new(b.rng.random_range(lo.x + 14.0..hi.x - 14.0), b.rng.random_range(lo.y + 14.0..hi.y - 14.0));
             b.tree(p);
         }
     }
@@ -264,14 +268,16 @@ fn city_block(b: &mut Builder, lo: DVec2, hi: DVec2) {
         // A nearly continuous street wall of facades 9–11 m from the centreline, with gaps.
         let d = (e - a).normalize_or_zero();
         let len = a.distance(e);
-        let setback = b.rng.random_range(9.0..11.0);
-        let mut s = setback;
-        while s < len - setback - 4.0 {
-            let w = b.rng.random_range(8.0f64..25.0).min(len - setback - s);
+        let setback = b.rng.random_range(12.0..14.0);
+        // Stop short of the corners so facades of neighbouring edges do not cross.
+        let corner = setback + 10.0;
+        let mut s = corner;
+        while s < len - corner - 4.0 {
+            let w = b.rng.random_range(8.0f64..25.0).min(len - corner - s);
             if w < 4.0 {
                 break;
             }
-            let depth = b.rng.random_range(8.0..14.0);
+            let depth = b.rng.random_range(6.0..10.0);
             let p0 = a + d * s + inward * setback;
             let p1 = p0 + d * w;
             let height = b.rng.random_range(8.0..30.0);
@@ -291,7 +297,8 @@ fn city_block(b: &mut Builder, lo: DVec2, hi: DVec2) {
 
 fn parking_hall(b: &mut Builder, grid: &StreetGrid, seed: u64) {
     let mut rng = ChaCha8Rng::seed_from_u64(cell_seed(seed, 0, 0, 0x9A4C));
-    let (w, h) = (grid.block.x * 2.0 + 12.0, grid.block.y * 2.0 + 14.0);
+    // 4.5 m half-aisles (hard revisits stray 3 m) with 5 m bays on both sides.
+    let (w, h) = (grid.block.x * 2.0 + 2.0 * grid.origin.x, grid.block.y * 2.0 + 2.0 * grid.origin.y);
     let corners = [DVec2::new(0.0, 0.0), DVec2::new(w, 0.0), DVec2::new(w, h), DVec2::new(0.0, h)];
     // Walls face inward; smooth concrete reflects strongly (the multipath the area is known for).
     for k in 0..4 {
@@ -299,41 +306,35 @@ fn parking_hall(b: &mut Builder, grid: &StreetGrid, seed: u64) {
         let d = (e - a).normalize_or_zero();
         b.wall(a, e, DVec2::new(-d.y, d.x), 3.0, 0.6);
     }
+    const HALF_AISLE: f64 = 4.5;
     let aisle = |x: f64, y: f64| {
-        (0..3).any(|j| (y - grid.node(0, j).y).abs() < 3.5) || (0..3).any(|i| (x - grid.node(i, 0).x).abs() < 3.5)
+        (0..3).any(|j| (y - grid.node(0, j).y).abs() < HALF_AISLE)
+            || (0..3).any(|i| (x - grid.node(i, 0).x).abs() < HALF_AISLE)
     };
-    // Pillars every three bays along the edges of the aisles and at the back of the bays.
-    for j in 0..3 {
-        let y_aisle = grid.node(0, j).y;
-        for dy in [-3.3, 3.3, -9.0, 9.0] {
-            let y = y_aisle + dy;
-            if y < 1.5 || y > h - 1.5 {
-                continue;
-            }
-            let mut x = 2.0 + rng.random_range(0.0..1.0);
-            while x < w - 1.5 {
-                if !(0..3).any(|i| (x - grid.node(i, 0).x).abs() < 3.5) {
-                    b.pillar(DVec2::new(x, y), 0.6);
-                }
-                x += 7.8;
-            }
-        }
-    }
-    // Car slots in rows along the aisles, nose to the aisle.
+    let near_cross_aisle = |x: f64| (0..3).any(|i| (x - grid.node(i, 0).x).abs() < HALF_AISLE + 1.0);
+    // Bays 2.6 m wide along both sides of each aisle, noses 0.2 m from the aisle; a pillar at
+    // every third bay boundary, just inside the bay line.
     for j in 0..3 {
         let y_aisle = grid.node(0, j).y;
         for side in [-1.0, 1.0] {
-            let y = y_aisle + side * 5.5;
-            if y < 2.5 || y > h - 2.5 {
+            let y_car = y_aisle + side * (HALF_AISLE + 0.2 + 2.25);
+            let y_pillar = y_aisle + side * (HALF_AISLE + 0.3);
+            if y_car < 2.5 || y_car > h - 2.5 {
                 continue;
             }
-            let mut x = 4.0;
-            while x < w - 4.0 {
-                if !(0..3).any(|i| (x - grid.node(i, 0).x).abs() < 4.0) {
+            let mut bay = 0;
+            let mut x = 3.0;
+            while x + 2.6 < w - 2.0 {
+                let centre = x + 1.3;
+                if !near_cross_aisle(centre) {
                     b.slots.push(crate::world::ParkingSlot {
-                        centre: DVec2::new(x, y),
+                        centre: DVec2::new(centre, y_car),
                         yaw_rad: side * std::f64::consts::FRAC_PI_2,
                     });
+                    if bay % 3 == 0 {
+                        b.pillar(DVec2::new(x, y_pillar), 0.6);
+                    }
+                    bay += 1;
                 }
                 x += 2.6;
             }
@@ -347,7 +348,6 @@ fn parking_hall(b: &mut Builder, grid: &StreetGrid, seed: u64) {
         }
     }
     b.ground(DVec2::splat(0.5), DVec2::new(w - 0.5, h - 0.5), 0.04);
-    let _ = Kind::Pillar;
 }
 
 /// The fixed loop through the parking hall (ring of aisles plus the middle aisle).

@@ -110,7 +110,7 @@ pub fn plan(preset: &str, seed: u64) -> Result<DatasetPlan, SimError> {
     let campus = street_grid(Area::Campus);
 
     let walk = |start: (i32, i32), len: f64, avoid: &HashSet<_>, s: u64| {
-        Route::random_loop(&campus, start, len / 0.55, avoid, &[], s)
+        Route::random_loop(&campus, start, len / 0.55, avoid, (1, 0), s)
     };
     let route0 = walk((2, 2), train_m, &HashSet::new(), cell_seed(seed, 0, 1, 0));
     let path0 = Path::rounded(&route0.waypoints(&campus), 4.0);
@@ -122,13 +122,12 @@ pub fn plan(preset: &str, seed: u64) -> Result<DatasetPlan, SimError> {
         let overlap = 0.3 * test_m;
         let mut wp = path0.waypoints_between(at - overlap, at);
         // Leave along new streets from the next grid node of the training route.
-        let next = route0
-            .nodes
-            .iter()
-            .copied()
-            .find(|&n| path0_distance(&path0, campus.node(n.0, n.1)) >= at)
-            .unwrap_or(route0.nodes[0]);
-        let onward = Route::random_loop(&campus, next, test_m / 0.55, &avoid, &[], s);
+        let i =
+            route0.nodes.iter().position(|&n| path0_distance(&path0, campus.node(n.0, n.1)) >= at).unwrap_or(1).max(1);
+        let (prev, next) = (route0.nodes[i - 1], route0.nodes[i]);
+        // Carry on in the direction of travel: no U-turn back over the shared part.
+        let heading = ((next.0 - prev.0).signum(), (next.1 - prev.1).signum());
+        let onward = Route::random_loop(&campus, next, test_m / 0.55, &avoid, heading, s);
         wp.extend(onward.waypoints(&campus));
         let p = Path::rounded(&wp, 4.0);
         p.waypoints_between(0.0, test_m)
@@ -138,7 +137,8 @@ pub fn plan(preset: &str, seed: u64) -> Result<DatasetPlan, SimError> {
         Path::rounded(&r.waypoints(&campus), 4.0).waypoints_between(0.0, test_m)
     };
     let city = street_grid(Area::City);
-    let city_route = Route::random_loop(&city, (3, 3), test_m / 0.55, &HashSet::new(), &[], cell_seed(seed, 3, 1, 0));
+    let city_route =
+        Route::random_loop(&city, (3, 3), test_m / 0.55, &HashSet::new(), (1, 0), cell_seed(seed, 3, 1, 0));
     let city_wp = Path::rounded(&city_route.waypoints(&city), 4.0).waypoints_between(0.0, test_m);
     let hall = street_grid(Area::Parking);
     let hall_wp =

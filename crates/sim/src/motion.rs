@@ -203,6 +203,17 @@ impl Trajectory {
     /// Drive `path` once per entry of `laps` (each lap's perturbation), from a standstill.
     pub fn drive(path: &Path, laps: &[Perturbation], style: &DrivingStyle, seed: u64) -> Self {
         let dt = 0.01;
+        // A platform that cannot move would never finish.
+        let style = &DrivingStyle {
+            speed_range_m_per_s: (
+                style.speed_range_m_per_s.0.max(0.1),
+                style.speed_range_m_per_s.1.max(style.speed_range_m_per_s.0.max(0.1)),
+            ),
+            accel_m_per_s2: style.accel_m_per_s2.max(0.05),
+            decel_m_per_s2: style.decel_m_per_s2.max(0.05),
+            corner_speed_m_per_s: style.corner_speed_m_per_s.max(0.1),
+            ..*style
+        };
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mut samples = Vec::new();
         let (mut t, mut v) = (0.0, 0.0);
@@ -213,7 +224,8 @@ impl Trajectory {
             let mut s = 0.0;
             let mut cruise = rng.random_range(style.speed_range_m_per_s.0..=style.speed_range_m_per_s.1);
             let mut next_change = rng.random_range(8.0..20.0);
-            let mut stop_until = -1.0;
+            // A stop: brake when the stop point is reached, stand still for the dwell, go on.
+            let mut stop: Option<(f64, Option<f64>)> = None; // (dwell, time the car came to rest)
             let mut next_stop_s = next_stop(&mut rng, style);
             // Offsets fade in over the first 10 m of a lap so laps join without jumps.
             let fade = |s: f64| (s / 10.0).min(1.0);
@@ -222,18 +234,23 @@ impl Trajectory {
                     cruise = rng.random_range(style.speed_range_m_per_s.0..=style.speed_range_m_per_s.1);
                     next_change = t + rng.random_range(8.0..20.0);
                 }
-                if s >= next_stop_s && stop_until < 0.0 {
-                    stop_until = t + rng.random_range(2.0..5.0);
+                if stop.is_none() && s >= next_stop_s {
+                    stop = Some((rng.random_range(2.0..5.0), None));
                 }
                 let mut target = cruise;
                 if path.turn_near(s + v * 2.0) > 0.5 {
                     target = target.min(style.corner_speed_m_per_s);
                 }
-                if stop_until >= 0.0 {
-                    if v < 1e-3 && t >= stop_until {
-                        stop_until = -1.0;
-                        next_stop_s = s + next_stop(&mut rng, style);
-                    } else if v < 1e-3 || t < stop_until {
+                if let Some((dwell, rest)) = stop {
+                    match rest {
+                        None if v < 1e-6 => stop = Some((dwell, Some(t))),
+                        Some(t_rest) if t - t_rest >= dwell => {
+                            stop = None;
+                            next_stop_s = s + next_stop(&mut rng, style);
+                        }
+                        _ => {}
+                    }
+                    if stop.is_some() {
                         target = 0.0;
                     }
                 }
@@ -284,6 +301,11 @@ impl Trajectory {
         let i = (x.floor() as usize).min(n.saturating_sub(2));
         let f = x - i as f64;
         let (a, b) = (&self.samples[i], &self.samples[(i + 1).min(n - 1)]);
+        if a.lap != b.lap {
+            // Passes of an open route start over at its beginning: no pose between them.
+            let nearest = if f < 0.5 { a } else { b };
+            return MotionSample { t_s: t, ..*nearest };
+        }
         MotionSample { t_s: t, pose: a.pose.lerp(&b.pose, f), ..*a }
     }
 }
@@ -371,6 +393,9 @@ impl Turntable {
     pub fn new(spec: &TurntableSpec, duration_s: f64, seed: u64) -> Self {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mut sweeps = Vec::new();
+        if !(spec.half_range_deg > 0.0 && spec.max_rate_deg_per_s > 0.0 && spec.accel_deg_per_s2 > 0.0) {
+            return Turntable { sweeps };
+        }
         let (mut t, mut from) = (0.0, -spec.half_range_deg.to_radians());
         while t <= duration_s + 5.0 {
             let to = -from;
@@ -442,6 +467,19 @@ mod tests {
         assert!(max_head <= 40f64.to_radians() && max_head > 20f64.to_radians());
         // Two laps of 240 m at 1–2 m/s take 2–8 minutes.
         assert!((240.0..480.0).contains(&traj.duration_s()), "{}", traj.duration_s());
+    }
+
+    #[test]
+    fn stops_bring_the_platform_to_rest_for_seconds() {
+        let style = DrivingStyle { stops_per_100m: 3.0, ..DrivingStyle::default() };
+        let traj = Trajectory::drive(&square(), &[Perturbation::NONE], &style, 8);
+        // Longest run of standstill samples (10 ms each) away from the very start.
+        let (mut run, mut longest) = (0usize, 0usize);
+        for s in traj.samples.iter().skip(200) {
+            run = if s.speed_m_per_s < 1e-6 { run + 1 } else { 0 };
+            longest = longest.max(run);
+        }
+        assert!(longest >= 200, "longest stop {} s", longest as f64 * 0.01);
     }
 
     #[test]

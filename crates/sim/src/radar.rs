@@ -51,6 +51,8 @@ pub struct FrontEndSpec {
     pub mount_height_m: f64,
     /// Elevation half-beamwidth above which nothing is seen over an occluder, degrees.
     pub elevation_half_beam_deg: f64,
+    /// Two-way power pattern exponent in elevation, cos^n (−3 dB one way near ±20°).
+    pub elevation_pattern_exponent: f64,
     /// TX→RX leakage, as received power at the RX input, dBm.
     pub leakage_dbm: f64,
     /// Per-channel gain mismatch RMS, dB.
@@ -83,6 +85,7 @@ impl Default for FrontEndSpec {
             noise_rms_codes_at_30db: 6.0,
             mount_height_m: 0.6,
             elevation_half_beam_deg: 20.0,
+            elevation_pattern_exponent: 11.0,
             leakage_dbm: -30.0,
             channel_gain_rms_db: 0.5,
             channel_phase_rms_deg: 8.0,
@@ -104,6 +107,8 @@ pub struct Echo {
     pub position: DVec2,
     /// Reflector velocity, m/s.
     pub velocity: DVec2,
+    /// Height of the reflecting part relative to the radar, m (≤ 0).
+    pub dz_m: f64,
     /// Amplitude at the ADC before the IF filters and channel gains, codes.
     pub amplitude: f64,
     /// Reflection phase, rad.
@@ -232,23 +237,26 @@ impl RadarSim {
             / (r1 * r2)
     }
 
-    /// Whether something blocks the line from the radar at `from` to reflector `s` at
-    /// distance `range`. An occluder hides what is behind it when it is taller than the radar
-    /// and the ray over its top cannot reach the reflector's top within the elevation beam.
-    fn occluded(&self, from: DVec2, s: &Scatterer, range: f64, occluders: &[(DVec2, DVec2, f32)]) -> bool {
+    /// Whether something blocks the line from `from` to `to` (a reflector whose top is
+    /// `target_height_m` high). An occluder hides what is behind it when it is taller than the
+    /// radar and the ray over its top cannot reach the target's top within the elevation beam.
+    /// Crossings within 3 cm of either end are ignored (the reflector's own surface, or the
+    /// wall a mirrored leg starts from).
+    fn blocked(&self, from: DVec2, to: DVec2, target_height_m: f64, occluders: &[(DVec2, DVec2, f32)]) -> bool {
         let h_r = self.spec.mount_height_m;
         let tan_beam = self.spec.elevation_half_beam_deg.to_radians().tan();
-        let end_margin = 1.0 - 0.03 / range.max(0.03);
+        let range = from.distance(to).max(0.03);
+        let margin = 0.03 / range;
         occluders.iter().any(|&(a, b, h)| {
             let h = f64::from(h);
             if h <= h_r {
                 return false;
             }
-            match segment_crossing(from, s.position, a, b) {
-                Some(t) if t < end_margin => {
+            match segment_crossing(from, to, a, b) {
+                Some(t) if t > margin && t < 1.0 - margin => {
                     let d_o = (t * range).max(0.05);
                     let slope = (h - h_r) / d_o;
-                    slope > tan_beam || f64::from(s.height_m) <= h_r + slope * range
+                    slope > tan_beam || target_height_m <= h_r + slope * range
                 }
                 _ => false,
             }
@@ -286,27 +294,42 @@ impl RadarSim {
         mirrors.sort_by(|a, b| a.0.total_cmp(&b.0));
         mirrors.truncate(if self.spec.multipath { self.spec.max_mirrors } else { 0 });
 
+        let h_r = self.spec.mount_height_m;
+        // Paths longer than the IF band reaches would alias; the decimation filters reject them.
+        let band = if self.config.adc_format.is_complex() {
+            self.config.sample_rate_hz
+        } else {
+            self.config.sample_rate_hz / 2.0
+        };
+        let max_path = C * band / self.config.slope_hz_per_s;
         let consider = |s: &Scatterer, velocity: DVec2, out: &mut Vec<Echo>| {
             let rel = s.position - origin;
-            let range = rel.length();
-            if !(0.1..=max_range).contains(&range) {
+            let ground_range = rel.length();
+            if !(0.1..=max_range).contains(&ground_range) {
                 return;
             }
+            // Objects taller than the radar have parts at its height; lower ones are seen
+            // below boresight, on a longer slant path and through the elevation pattern.
+            let dz = (f64::from(s.height_m).min(h_r) - h_r).min(0.0);
+            let range = ground_range.hypot(dz);
+            let elevation_gain = (ground_range / range).powf(self.spec.elevation_pattern_exponent / 2.0);
             let theta = wrap_angle(rel.to_angle() - pose.yaw_rad);
-            let rcs = s.rcs_toward(-rel / range);
+            let rcs = s.rcs_toward(-rel / ground_range);
             if rcs <= 0.0 {
                 return;
             }
-            let amplitude = self.amplitude(rcs, theta, theta, range, range);
+            let amplitude = elevation_gain * self.amplitude(rcs, theta, theta, range, range);
             let strong = s.rcs_m2 >= self.spec.multipath_min_rcs_m2;
             if amplitude < cull && !strong {
                 return;
             }
-            let visible = !self.occluded(origin, s, range, &occluders);
+            let height = f64::from(s.height_m);
+            let visible = !self.blocked(origin, s.position, height, &occluders);
             if visible && amplitude >= cull {
                 out.push(Echo {
                     position: s.position,
                     velocity,
+                    dz_m: dz,
                     amplitude,
                     phase_rad: f64::from(s.phase_rad),
                     tx_mirror: None,
@@ -317,19 +340,29 @@ impl RadarSim {
                 return;
             }
             for (_, m) in &mirrors {
+                // Both the radar and the reflector must face the wall's reflecting side.
+                if (origin - m.a).dot(m.normal) <= 0.0 || (s.position - m.a).dot(m.normal) <= 0.0 {
+                    continue;
+                }
                 let image = reflect_across_line(origin, m.a, m.b);
-                // The specular point must lie on the wall, on the radar's side.
+                // The specular point must lie on the wall.
                 let Some(t) = segment_crossing(s.position, image, m.a, m.b) else { continue };
                 let q = s.position.lerp(image, t);
-                let to_q = q - origin;
-                let theta_q = wrap_angle(to_q.to_angle() - pose.yaw_rad);
                 let r_mirror = s.position.distance(image);
+                if r_mirror + ground_range > max_path
+                    || self.blocked(origin, q, height, &occluders)
+                    || self.blocked(q, s.position, height, &occluders)
+                {
+                    continue;
+                }
+                let theta_q = wrap_angle((q - origin).to_angle() - pose.yaw_rad);
                 let rcs_q = s.rcs_toward((q - s.position).normalize_or_zero());
                 if rcs_q <= 0.0 {
                     continue;
                 }
                 let gamma = f64::from(m.reflectivity);
-                let one_bounce = gamma * self.amplitude(rcs_q.sqrt() * rcs.sqrt(), theta, theta_q, range, r_mirror);
+                let one_bounce =
+                    gamma * elevation_gain * self.amplitude(rcs_q.sqrt() * rcs.sqrt(), theta, theta_q, range, r_mirror);
                 let line = Some((m.a, m.b));
                 let phase = f64::from(s.phase_rad);
                 if visible && one_bounce >= cull {
@@ -337,6 +370,7 @@ impl RadarSim {
                     let e = Echo {
                         position: s.position,
                         velocity,
+                        dz_m: dz,
                         amplitude: one_bounce,
                         phase_rad: phase,
                         tx_mirror: None,
@@ -345,11 +379,13 @@ impl RadarSim {
                     out.push(e);
                     out.push(Echo { tx_mirror: line, rx_mirror: None, ..e });
                 }
-                let two_bounce = gamma * gamma * self.amplitude(rcs_q, theta_q, theta_q, r_mirror, r_mirror);
-                if two_bounce >= cull {
+                let two_bounce =
+                    gamma * gamma * elevation_gain * self.amplitude(rcs_q, theta_q, theta_q, r_mirror, r_mirror);
+                if two_bounce >= cull && 2.0 * r_mirror <= max_path {
                     out.push(Echo {
                         position: s.position,
                         velocity,
+                        dz_m: dz,
                         amplitude: two_bounce,
                         phase_rad: phase,
                         tx_mirror: line,
@@ -429,7 +465,7 @@ impl RadarSim {
                             let p = e.position + e.velocity * (t - t_ref);
                             let tx = e.tx_mirror.map_or(tx, |(a, b)| reflect_across_line(tx, a, b));
                             let rx = e.rx_mirror.map_or(rx, |(a, b)| reflect_across_line(rx, a, b));
-                            tx.distance(p) + p.distance(rx)
+                            tx.distance(p).hypot(e.dz_m) + p.distance(rx).hypot(e.dz_m)
                         };
                         let d0 = path(tx_a, rx_a, t_chirp);
                         let d1 = path(tx_b, rx_b, t_chirp + window);

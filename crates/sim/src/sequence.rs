@@ -68,6 +68,8 @@ pub struct FrameTruth {
     pub pass: usize,
     /// Speed, m/s.
     pub speed_m_per_s: f64,
+    /// Arc length along the route, m.
+    pub route_s_m: f64,
 }
 
 /// A person or car moving back and forth along a segment.
@@ -232,12 +234,9 @@ impl Sequence {
     /// Radar pose at time `t`: vehicle ∘ turntable rotation ∘ mounting offset.
     pub fn radar_pose(&self, t: f64) -> Pose2 {
         let vehicle = self.trajectory.at(t).pose;
-        let arm = if self.turntable.is_some() && self.turntable_on(self.frame_of_time(t)) {
-            self.turntable_spec.arm_m
-        } else {
-            MOUNT_OFFSET_M
-        };
-        vehicle.compose(&Pose2::new(0.0, 0.0, self.turntable_angle(t))).compose(&Pose2::new(arm, 0.0, 0.0))
+        // The turntable's axis sits at the mount; parked, it faces forward.
+        let arm = if self.turntable.is_some() { self.turntable_spec.arm_m } else { 0.0 };
+        vehicle.compose(&Pose2::new(MOUNT_OFFSET_M, 0.0, self.turntable_angle(t))).compose(&Pose2::new(arm, 0.0, 0.0))
     }
 
     /// Ground truth of frame `k`.
@@ -253,6 +252,7 @@ impl Sequence {
             turntable_on: self.turntable.is_some() && self.turntable_on(k),
             pass: m.lap,
             speed_m_per_s: m.speed_m_per_s,
+            route_s_m: m.s_m,
         }
     }
 
@@ -284,7 +284,7 @@ impl Sequence {
     /// The turntable as its encoder reports it: (time s, angle degrees) at `rate_hz`, with
     /// 0.1° RMS noise and 12-bit (0.088°) quantisation; empty without a turntable.
     pub fn turntable_log(&self, rate_hz: f64) -> Vec<(f64, f64)> {
-        if self.turntable.is_none() {
+        if self.turntable.is_none() || !(rate_hz > 0.0) {
             return Vec::new();
         }
         let mut rng = ChaCha8Rng::seed_from_u64(cell_seed(self.spec.seed, 4, 0, 0x10));
@@ -301,20 +301,18 @@ impl Sequence {
         log
     }
 
-    /// Lateral offset (m) and heading difference (degrees) of frame `k` from the nearest
-    /// map-pass frame (vehicle poses).
+    /// Lateral offset (m) and heading difference (degrees) of frame `k` from the map pass at
+    /// the same place on the route (the map frame nearest in arc length; position alone would
+    /// pair frames of streets driven in both directions).
     pub fn offset_from_map(&self, k: usize, map_frames: &[FrameTruth]) -> (f64, f64) {
-        let q = self.truth(k).vehicle;
-        let nearest = map_frames.iter().min_by(|a, b| {
-            a.vehicle
-                .position()
-                .distance_squared(q.position())
-                .total_cmp(&b.vehicle.position().distance_squared(q.position()))
-        });
+        let q = self.truth(k);
+        let nearest = map_frames
+            .iter()
+            .min_by(|a, b| (a.route_s_m - q.route_s_m).abs().total_cmp(&(b.route_s_m - q.route_s_m).abs()));
         match nearest {
             Some(m) => (
-                m.vehicle.position().distance(q.position()),
-                wrap_angle(q.yaw_rad - m.vehicle.yaw_rad).abs().to_degrees(),
+                m.vehicle.position().distance(q.vehicle.position()),
+                wrap_angle(q.vehicle.yaw_rad - m.vehicle.yaw_rad).abs().to_degrees(),
             ),
             None => (0.0, 0.0),
         }
@@ -327,28 +325,32 @@ fn unreachable_normal() -> Normal<f64> {
 }
 
 /// Parked cars for each pass: the map pass fills each slot with probability 0.65; each later
-/// pass keeps a slot's state with probability 0.7 and redraws it otherwise.
+/// pass keeps a slot as it was (the same car, parked the same way) with probability 0.7 and
+/// redraws it otherwise.
 fn parked_cars(world: &World, passes: usize, seed: u64) -> Vec<ObjectSet> {
     let mut rng = ChaCha8Rng::seed_from_u64(cell_seed(seed, 5, 0, 0xCA5));
-    let mut occupied: Vec<bool> = world.slots.iter().map(|_| rng.random_bool(0.65)).collect();
+    // Per slot: occupied, and the epoch that seeds the car's jitter, RCS and phases.
+    let mut state: Vec<(bool, u32)> = world.slots.iter().map(|_| (rng.random_bool(0.65), 0)).collect();
     let mut sets = Vec::with_capacity(passes);
     for pass in 0..passes {
         if pass > 0 {
-            for o in occupied.iter_mut() {
+            for (occupied, epoch) in state.iter_mut() {
                 if !rng.random_bool(0.7) {
-                    *o = rng.random_bool(0.65);
+                    *occupied = rng.random_bool(0.65);
+                    *epoch = pass as u32;
                 }
             }
         }
-        let mut b = Builder::new(cell_seed(seed, pass as i32, 6, 0xCA6));
-        for (slot, &o) in world.slots.iter().zip(&occupied) {
-            if o {
+        let mut set = ObjectSet::default();
+        for (i, (slot, &(occupied, epoch))) in world.slots.iter().zip(&state).enumerate() {
+            if occupied {
+                let mut b = Builder::new(cell_seed(seed, i as i32, epoch as i32, 0xCA6));
                 let jitter = DVec2::new(b.rng.random_range(-0.3..0.3), b.rng.random_range(-0.2..0.2));
                 let yaw = slot.yaw_rad + b.rng.random_range(-0.05..0.05);
                 b.car(slot.centre + jitter, yaw, Kind::ParkedCar);
+                set.extend(&b.set);
             }
         }
-        let mut set = b.set;
         set.index();
         sets.push(set);
     }
@@ -372,10 +374,12 @@ fn movers(world: &World, path: &Path, seed: u64) -> Vec<Mover> {
             let (p, t) = path.at(s);
             let side = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
             let normal = DVec2::new(-t.y, t.x);
+            // Cars in the lane beside the route's corridor (which hard revisits fill up to 3 m
+            // off the centreline), people on the pavement beyond the kerb.
             let (offset, speed, span) = if car {
-                (side * rng.random_range(1.5..2.5), rng.random_range(3.0..8.0), rng.random_range(40.0..120.0))
+                (side * rng.random_range(4.3..5.0), rng.random_range(3.0..8.0), rng.random_range(40.0..120.0))
             } else {
-                (side * rng.random_range(5.0..7.0), rng.random_range(0.8..1.6), rng.random_range(10.0..40.0))
+                (side * rng.random_range(9.0..11.0), rng.random_range(0.8..1.6), rng.random_range(10.0..40.0))
             };
             let a = p + normal * offset - t * span / 2.0;
             out.push(Mover {
@@ -389,4 +393,29 @@ fn movers(world: &World, path: &Path, seed: u64) -> Vec<Mover> {
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::areas::{parking_route, street_grid};
+
+    #[test]
+    fn kept_parking_slots_hold_the_same_car_on_the_next_pass() {
+        let grid = street_grid(Area::Parking);
+        let route = Path::rounded(&parking_route(0).waypoints(&grid), 4.0).waypoints_between(0.0, 30.0);
+        let world = areas::generate(Area::Parking, 3, &[route]);
+        let sets = parked_cars(&world, 2, 9);
+        let cars = |s: &ObjectSet| {
+            let mut v: Vec<(i64, i64)> =
+                s.scatterers.iter().map(|p| ((p.position.x * 1e6) as i64, (p.position.y * 1e6) as i64)).collect();
+            v.sort_unstable();
+            v
+        };
+        let (a, b) = (cars(&sets[0]), cars(&sets[1]));
+        let common = a.iter().filter(|p| b.binary_search(p).is_ok()).count();
+        // About 70 % of slots keep their state; kept cars are identical down to the scatterer.
+        let share = common as f64 / a.len().max(1) as f64;
+        assert!(share > 0.5 && share < 0.95, "shared scatterers {share}");
+    }
 }

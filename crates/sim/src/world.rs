@@ -125,6 +125,8 @@ pub struct Mirror {
     pub b: DVec2,
     /// Amplitude reflection coefficient.
     pub reflectivity: f32,
+    /// Unit normal of the reflecting face (the other face is inside a building).
+    pub normal: DVec2,
 }
 
 /// A place where a car may or may not be parked on a given pass.
@@ -333,7 +335,7 @@ impl Builder {
             self.point(a + outward * 0.05, rcs, height_m, Kind::Facade);
             self.set.occluders.push(Occluder { a, b, height_m });
             if mirror && len > 8.0 {
-                self.set.mirrors.push(Mirror { a, b, reflectivity: 0.5 });
+                self.set.mirrors.push(Mirror { a, b, reflectivity: 0.5, normal: outward });
             }
         }
     }
@@ -342,7 +344,7 @@ impl Builder {
     pub fn wall(&mut self, a: DVec2, b: DVec2, normal: DVec2, height_m: f32, reflectivity: f32) {
         self.surface(a, b, normal, 0.15, 0.04, 0.5, height_m, Kind::Wall);
         self.set.occluders.push(Occluder { a, b, height_m });
-        self.set.mirrors.push(Mirror { a, b, reflectivity });
+        self.set.mirrors.push(Mirror { a, b, reflectivity, normal });
     }
 
     pub fn pole(&mut self, p: DVec2) {

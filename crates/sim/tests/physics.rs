@@ -217,7 +217,12 @@ fn a_mirror_wall_adds_the_image_method_ghost() {
     let mut objects = set(&[target], &[]);
     // A smooth wall along y = 5 m: the double-bounce ghost sits at the target's mirror image
     // (10, 10): 14.1 m away at 45° to the left.
-    objects.mirrors.push(Mirror { a: DVec2::new(-20.0, 5.0), b: DVec2::new(30.0, 5.0), reflectivity: 0.7 });
+    objects.mirrors.push(Mirror {
+        a: DVec2::new(-20.0, 5.0),
+        b: DVec2::new(30.0, 5.0),
+        reflectivity: 0.7,
+        normal: DVec2::new(0.0, -1.0),
+    });
     let with = FrontEndSpec { multipath: true, ..quiet() };
     let without = FrontEndSpec { multipath: false, ..quiet() };
     let (er, ec) = expected_cell(&cfg, 200f64.sqrt(), 45f64.to_radians());
@@ -228,4 +233,43 @@ fn a_mirror_wall_adds_the_image_method_ghost() {
     // Still weaker than the direct return.
     let (tr, tc) = expected_cell(&cfg, 10.0, 0.0);
     assert!(ghost < peak_near(&h_with, tr, tc));
+}
+
+#[test]
+fn real_adc_data_puts_the_target_at_the_same_bins() {
+    let cfg = RadarConfig { adc_format: mmplace_core::AdcFormat::Real, ..config(4) };
+    let az = 15f64.to_radians();
+    let objects = set(&[point(DVec2::from_angle(az) * 9.0, 5.0)], &[]);
+    let f = frame(&cfg, quiet(), &objects, &[], 9);
+    let options = HeatmapOptions { range_bins: 512, ..HeatmapOptions::default() };
+    let mut plan = HeatmapPlan::new(&cfg, &options).unwrap();
+    let mut h = plan.new_heatmap();
+    plan.compute(&f, &mut h).unwrap();
+    let (row, col) = h.argmax();
+    let (er, ec) = expected_cell(&cfg, 9.0, az);
+    assert!((row as f64 - er).abs() <= 1.0 && (col as f64 - ec).abs() <= 1.0, "({row},{col}) vs ({er:.1},{ec:.1})");
+}
+
+#[test]
+fn noise_follows_the_rx_gain_and_the_adc_clips_at_full_scale() {
+    let spec = quiet();
+    let loud = RadarConfig { rx_gain_db: 36.0, ..config(2) };
+    let r30 = RadarSim::new(&config(2), spec.clone(), 1).unwrap();
+    let r36 = RadarSim::new(&loud, spec.clone(), 1).unwrap();
+    // +6 dB of gain doubles the noise in codes (20·log10 2 = 6.02).
+    assert!((r36.noise_rms_codes() / r30.noise_rms_codes() - 10f64.powf(0.3)).abs() < 1e-9);
+    let measured = |cfg: &RadarConfig| {
+        let f = frame(cfg, spec.clone(), &set(&[], &[]), &[], 10);
+        (f.words.iter().map(|&w| f64::from(w).powi(2)).sum::<f64>() / f.words.len() as f64).sqrt()
+    };
+    let ratio = measured(&loud) / measured(&config(2));
+    assert!((ratio - 2.0).abs() < 0.1, "noise ratio {ratio}");
+    // A huge reflector at 3 m saturates: 16-bit words clip at ±32767/−32768, 12-bit at ±2047/−2048.
+    let huge = set(&[point(DVec2::new(3.0, 0.0), 1e6)], &[]);
+    for (bits, top) in [(16u8, 32767i16), (12, 2047)] {
+        let cfg = RadarConfig { adc_bits: bits, ..config(2) };
+        let f = frame(&cfg, spec.clone(), &huge, &[], 11);
+        assert!(f.words.iter().all(|&w| w <= top && w >= -top - 1));
+        assert!(f.words.iter().filter(|&&w| w == top || w == -top - 1).count() > 100, "{bits} bits never clipped");
+    }
 }

@@ -261,7 +261,7 @@ pub fn run_simulate(args: SimulateArgs) -> Result<()> {
             start,
             args.route_length / 0.55,
             &Default::default(),
-            &[],
+            (1, 0),
             args.seed,
         )
     };
