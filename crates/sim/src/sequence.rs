@@ -284,7 +284,7 @@ impl Sequence {
     /// The turntable as its encoder reports it: (time s, angle degrees) at `rate_hz`, with
     /// 0.1° RMS noise and 12-bit (0.088°) quantisation; empty without a turntable.
     pub fn turntable_log(&self, rate_hz: f64) -> Vec<(f64, f64)> {
-        if self.turntable.is_none() || !(rate_hz > 0.0) {
+        if self.turntable.is_none() || rate_hz.is_nan() || rate_hz <= 0.0 {
             return Vec::new();
         }
         let mut rng = ChaCha8Rng::seed_from_u64(cell_seed(self.spec.seed, 4, 0, 0x10));
