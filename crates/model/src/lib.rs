@@ -1,0 +1,178 @@
+//! The spatial encoder of mmPlace, run with tract from ONNX bytes.
+//!
+//! The I/O contract every model must keep (checked at load, refused with the reason):
+//! - one input `[N, 1, A, R]` float32: a range–azimuth heatmap `[angle, range]` divided by its
+//!   maximum (the paper's loader), N symbolic (batched) or 1;
+//! - one output `[N, D]` float32, each row L2-normalised (checked on a probe input).
+//!
+//! A, R and D are read from the model, so a user's own export (PyTorch, burn, …) with that
+//! contract loads and runs unchanged. One optimised plan is built per model and reused.
+
+pub mod onnx_writer;
+
+use std::sync::Arc;
+
+use thiserror::Error;
+use tract_onnx::prelude::*;
+
+/// Why a model cannot be used.
+#[derive(Debug, Error)]
+#[non_exhaustive]
+pub enum ModelError {
+    /// The bytes are not an ONNX model tract can read.
+    #[error("cannot read the ONNX model: {0}")]
+    Load(String),
+    /// The model does not keep the I/O contract.
+    #[error("the model breaks the encoder contract: {0}")]
+    Contract(String),
+    /// Input of the wrong size, or not finite.
+    #[error("input: {0}")]
+    Input(String),
+    /// tract failed while running.
+    #[error("inference failed: {0}")]
+    Run(String),
+}
+
+fn load_err(e: impl std::fmt::Display) -> ModelError {
+    ModelError::Load(format!("{e:#}"))
+}
+
+/// Shapes the encoder takes and gives.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Contract {
+    /// Heatmap rows (angle bins) A.
+    pub angle_bins: usize,
+    /// Heatmap columns (range bins) R.
+    pub range_bins: usize,
+    /// Descriptor length D.
+    pub descriptor_dim: usize,
+    /// Whether the model takes a whole batch in one run (symbolic N) or one heatmap at a time.
+    pub batched: bool,
+}
+
+/// A loaded encoder: heatmaps in, L2-normalised descriptors out.
+#[derive(Debug, Clone)]
+pub struct Encoder {
+    plan: Arc<TypedRunnableModel>,
+    contract: Contract,
+}
+
+impl Encoder {
+    /// Load an ONNX model from bytes and check its contract.
+    pub fn from_onnx_bytes(bytes: &[u8]) -> Result<Self, ModelError> {
+        let model = tract_onnx::onnx().model_for_read(&mut std::io::Cursor::new(bytes)).map_err(load_err)?;
+        if model.inputs.len() != 1 || model.outputs.len() != 1 {
+            return Err(ModelError::Contract(format!(
+                "{} inputs and {} outputs; an encoder has one of each",
+                model.inputs.len(),
+                model.outputs.len()
+            )));
+        }
+        let typed = model.into_typed().map_err(|e| {
+            ModelError::Contract(format!("the input shape must be [N, 1, A, R] with A and R fixed ({e})"))
+        })?;
+        let contract = Self::check_facts(&typed)?;
+        let plan = typed.into_optimized().map_err(load_err)?.into_runnable().map_err(load_err)?;
+        let encoder = Encoder { plan, contract };
+        encoder.check_normalised()?;
+        Ok(encoder)
+    }
+
+    fn check_facts(model: &TypedModel) -> Result<Contract, ModelError> {
+        let bad = |m: String| Err(ModelError::Contract(m));
+        let input = model.input_fact(0).map_err(load_err)?;
+        let output = model.output_fact(0).map_err(load_err)?;
+        if input.datum_type != f32::datum_type() || output.datum_type != f32::datum_type() {
+            return bad(format!(
+                "input is {:?} and output {:?}; both must be float32",
+                input.datum_type, output.datum_type
+            ));
+        }
+        let dims = input.shape.dims();
+        let fixed = |d: &TDim| d.to_i64().ok().map(|v| v as usize);
+        if dims.len() != 4 || fixed(&dims[1]) != Some(1) {
+            return bad(format!("input shape {:?}, expected [N, 1, A, R]", input.shape));
+        }
+        let (Some(angle_bins), Some(range_bins)) = (fixed(&dims[2]), fixed(&dims[3])) else {
+            return bad(format!("input shape {:?}: A and R must be fixed numbers", input.shape));
+        };
+        let batched = match fixed(&dims[0]) {
+            None => true,
+            Some(1) => false,
+            Some(n) => return bad(format!("input batch is fixed at {n}; use 1 or a symbolic batch")),
+        };
+        let out = output.shape.dims();
+        let Some(descriptor_dim) = (out.len() == 2).then(|| fixed(&out[1])).flatten() else {
+            return bad(format!("output shape {:?}, expected [N, D] with D fixed", output.shape));
+        };
+        if out[0] != dims[0] {
+            return bad(format!("output batch {} differs from input batch {}", out[0], dims[0]));
+        }
+        Ok(Contract { angle_bins, range_bins, descriptor_dim, batched })
+    }
+
+    /// Run a probe heatmap and refuse a model whose descriptors are not unit length.
+    fn check_normalised(&self) -> Result<(), ModelError> {
+        let c = self.contract;
+        let probe: Vec<f32> = (0..c.angle_bins * c.range_bins).map(|i| ((i * 7919) % 1000) as f32 / 1000.0).collect();
+        let d = self.embed(&probe)?;
+        let norm = d.iter().map(|x| x * x).sum::<f32>().sqrt();
+        if (norm - 1.0).abs() > 1e-3 {
+            return Err(ModelError::Contract(format!(
+                "descriptors must be L2-normalised; a probe input gave norm {norm}"
+            )));
+        }
+        Ok(())
+    }
+
+    /// The model's shapes.
+    pub fn contract(&self) -> Contract {
+        self.contract
+    }
+
+    /// Descriptor of one heatmap (`A·R` values, row-major `[angle, range]`, max-normalised).
+    pub fn embed(&self, heatmap: &[f32]) -> Result<Vec<f32>, ModelError> {
+        self.embed_batch(heatmap, 1)
+    }
+
+    /// Descriptors of `n` heatmaps laid end to end: `n·D` values, row-major.
+    pub fn embed_batch(&self, heatmaps: &[f32], n: usize) -> Result<Vec<f32>, ModelError> {
+        let c = self.contract;
+        let per = c.angle_bins * c.range_bins;
+        if heatmaps.len() != n * per {
+            return Err(ModelError::Input(format!(
+                "{} values for {n} heatmaps of {}×{} (expected {})",
+                heatmaps.len(),
+                c.angle_bins,
+                c.range_bins,
+                n * per
+            )));
+        }
+        if let Some(i) = heatmaps.iter().position(|v| !v.is_finite()) {
+            return Err(ModelError::Input(format!(
+                "value {} (heatmap {}, cell {}) is not finite",
+                i,
+                i / per,
+                i % per
+            )));
+        }
+        let mut out = Vec::with_capacity(n * c.descriptor_dim);
+        let step = if c.batched { n.max(1) } else { 1 };
+        for chunk in heatmaps.chunks(step * per) {
+            let m = chunk.len() / per;
+            let input = Tensor::from_shape(&[m, 1, c.angle_bins, c.range_bins], chunk)
+                .map_err(|e| ModelError::Input(format!("{e:#}")))?;
+            let result = self.plan.run(tvec!(input.into())).map_err(|e| ModelError::Run(format!("{e:#}")))?;
+            let view = result[0].to_plain_array_view::<f32>().map_err(|e| ModelError::Run(format!("{e:#}")))?;
+            if view.shape() != [m, c.descriptor_dim] {
+                return Err(ModelError::Run(format!(
+                    "output shape {:?}, expected [{m}, {}]",
+                    view.shape(),
+                    c.descriptor_dim
+                )));
+            }
+            out.extend(view.iter().copied());
+        }
+        Ok(out)
+    }
+}
