@@ -20,11 +20,13 @@ forbid() { # crate, target, forbidden crate names...
 
 host=$(rustc -vV | sed -n 's/^host: //p')
 heavy=(tract-onnx tract-core tract-nnef clap rayon indicatif anyhow burn tokio)
+# The model crate holds tract (which itself uses anyhow); nothing below it may.
 for target in "$host" wasm32-unknown-unknown wasm32-wasip1; do
   # The core knows nothing of JS either; viz may (plotters links wasm-bindgen in the browser).
   forbid mmplace-core "$target" "${heavy[@]}" wasm-bindgen js-sys web-sys
   forbid mmplace-viz "$target" "${heavy[@]}"
   forbid mmplace-sim "$target" "${heavy[@]}" wasm-bindgen js-sys web-sys
+  forbid mmplace-model "$target" clap rayon indicatif burn tokio wasm-bindgen-futures
 done
 
 # No file system, threads, processes or clocks in the pure crates' sources (tests may use them).

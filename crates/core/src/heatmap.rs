@@ -228,6 +228,32 @@ impl Heatmap {
     pub fn max(&self) -> f32 {
         self.values.iter().copied().fold(f32::NEG_INFINITY, f32::max)
     }
+
+    /// The heatmap with `angle_bins` rows and the first `range_bins` columns, as a plan with
+    /// those sizes would make it from the same frame: a zero-padded angle FFT of A/k bins
+    /// samples the same spectrum as every k-th bin of the A-bin FFT, so rows 0, k, 2k, … are
+    /// taken (boresight stays the centre row). Exact for unnormalised heatmaps; renormalise
+    /// afterwards if the frame maximum matters.
+    pub fn resampled(&self, angle_bins: usize, range_bins: usize) -> Result<Heatmap, HeatmapError> {
+        if angle_bins == 0
+            || !self.angle_bins.is_multiple_of(angle_bins)
+            || range_bins == 0
+            || range_bins > self.range_bins
+        {
+            return Err(HeatmapError::Options(format!(
+                "cannot make {angle_bins}×{range_bins} from {}×{}: angle bins must divide {} and range bins be at most {}",
+                self.angle_bins, self.range_bins, self.angle_bins, self.range_bins
+            )));
+        }
+        let k = self.angle_bins / angle_bins;
+        let values = (0..angle_bins)
+            .flat_map(|j| {
+                let row = j * k * self.range_bins;
+                self.values[row..row + range_bins].iter().copied()
+            })
+            .collect();
+        Ok(Heatmap { angle_bins, range_bins, values })
+    }
 }
 
 /// FFT plans and buffers for one radar configuration and option set.

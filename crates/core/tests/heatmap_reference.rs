@@ -220,3 +220,17 @@ fn arrays_that_are_not_uniform_are_refused() {
         assert!(e.to_string().contains("array"), "{e}");
     }
 }
+
+#[test]
+fn every_other_row_of_a_64_bin_heatmap_is_the_32_bin_heatmap() {
+    let cfg = small_config();
+    let s = random_samples(&cfg, 21);
+    let big = fast(&cfg, &HeatmapOptions { angle_bins: 64, range_bins: 48, ..HeatmapOptions::default() }, &s);
+    let small = fast(&cfg, &HeatmapOptions { angle_bins: 32, range_bins: 40, ..HeatmapOptions::default() }, &s);
+    let big = mmplace_core::Heatmap { angle_bins: 64, range_bins: 48, values: big };
+    let resampled = big.resampled(32, 40).unwrap();
+    let scale = small.iter().cloned().fold(0.0, f32::max);
+    let worst = resampled.values.iter().zip(&small).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max) / scale;
+    assert!(worst < 1e-5, "{worst}");
+    assert!(big.resampled(24, 40).is_err() && big.resampled(32, 49).is_err());
+}
