@@ -424,7 +424,7 @@ impl HeatmapPlan {
                     let cw = self.layout.chirp_words();
                     let block = &self.acc[t * cw..(t + 1) * cw];
                     self.layout.decode_chirp(block, |w| w as f32, &mut self.chirp);
-                    self.load_range_input(t);
+                    self.load_range_input(t, false);
                 }
                 self.spectra_to(&mut out.values, false);
             }
@@ -434,7 +434,7 @@ impl HeatmapPlan {
                     self.range.fill(Complex32::default());
                     for slot in 0..self.layout.chirps_per_loop() {
                         self.layout.decode_chirp(frame.chirp(&self.layout, lp, slot), f32::from, &mut self.chirp);
-                        self.add_range_input(self.layout.slot_tx_rank(slot));
+                        self.load_range_input(self.layout.slot_tx_rank(slot), true);
                     }
                     self.spectra_to(&mut out.values, true);
                 }
@@ -459,9 +459,10 @@ impl HeatmapPlan {
         }
     }
 
-    /// Copy the decoded chirp of transmitter rank `t` into the range FFT input, windowed,
-    /// DC-removed and zero-padded.
-    fn load_range_input(&mut self, t: usize) {
+    /// Put the decoded chirp of transmitter rank `t` into the range FFT input, windowed,
+    /// DC-removed and zero-padded; added to what is there when `accumulate` (a TX may fire
+    /// several chirps in one loop).
+    fn load_range_input(&mut self, t: usize, accumulate: bool) {
         let (n, nfft, rx) = (self.layout.samples(), self.range_fft_size, self.layout.rx());
         for r in 0..rx {
             let v = t * rx + r;
@@ -470,23 +471,11 @@ impl HeatmapPlan {
                 if self.options.remove_dc { src.iter().sum::<Complex32>() / n as f32 } else { Complex32::default() };
             let dst = &mut self.range[v * nfft..(v + 1) * nfft];
             for ((d, &s), &w) in dst.iter_mut().zip(src).zip(&self.window) {
-                *d = (s - mean) * w;
+                let x = (s - mean) * w;
+                *d = if accumulate { *d + x } else { x };
             }
-            dst[n..].fill(Complex32::default());
-        }
-    }
-
-    /// Like [`Self::load_range_input`] but adds (a TX may fire several chirps in one loop).
-    fn add_range_input(&mut self, t: usize) {
-        let (n, nfft, rx) = (self.layout.samples(), self.range_fft_size, self.layout.rx());
-        for r in 0..rx {
-            let v = t * rx + r;
-            let src = &self.chirp[r * n..(r + 1) * n];
-            let mean =
-                if self.options.remove_dc { src.iter().sum::<Complex32>() / n as f32 } else { Complex32::default() };
-            let dst = &mut self.range[v * nfft..v * nfft + n];
-            for ((d, &s), &w) in dst.iter_mut().zip(src).zip(&self.window) {
-                *d += (s - mean) * w;
+            if !accumulate {
+                dst[n..].fill(Complex32::default());
             }
         }
     }
