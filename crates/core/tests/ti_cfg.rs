@@ -213,14 +213,5 @@ fn inconsistent_configs_are_refused_with_the_reason() {
     let mut invalid = RadarConfig::awr1642_paper();
     invalid.chirp_tx.clear();
     assert!(write_ti_cfg(&invalid).is_err());
-    // A calibration line with the wrong count is reported, not fatal.
-    let text = format!(
-        "channelCfg 15 3 0\nprofileCfg 0 77 7 6 60 0 0 60 1 256 5000 0 0 30\n{GOOD_TAIL}compRangeBiasAndRxChanPhase 0 1 0 1\n"
-    );
-    let parsed = parse_ti_cfg(&text).unwrap();
-    assert!(parsed.calibration.is_none() && parsed.assumptions.iter().any(|a| a.contains("calibration ignored")));
-    let mut invalid = RadarConfig::awr1642_paper();
-    invalid.chirp_tx.clear();
-    assert!(write_ti_cfg(&invalid).is_err());
     assert!(matches!(err("dfeDataOutputMode 3\n"), ConfigError::Field { field_name: "modeType", .. }));
 }

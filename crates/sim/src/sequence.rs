@@ -7,7 +7,7 @@ use glam::DVec2;
 use mmplace_core::{RadarConfig, RawFrame};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, Normal};
+use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 
 use crate::SimError;
@@ -288,13 +288,13 @@ impl Sequence {
             return Vec::new();
         }
         let mut rng = ChaCha8Rng::seed_from_u64(cell_seed(self.spec.seed, 4, 0, 0x10));
-        let noise = Normal::new(0.0, 0.1).unwrap_or_else(|_| unreachable_normal());
         let step = 360.0 / 4096.0;
         let duration = self.frames as f64 * self.radar.config().frame_period_s;
         let mut t = rng.random_range(0.0..1.0 / rate_hz);
         let mut log = Vec::new();
         while t < duration {
-            let deg = self.turntable_angle(t).to_degrees() + noise.sample(&mut rng);
+            let noise: f64 = StandardNormal.sample(&mut rng);
+            let deg = self.turntable_angle(t).to_degrees() + 0.1 * noise;
             log.push((t, (deg / step).round() * step));
             t += 1.0 / rate_hz;
         }
@@ -317,11 +317,6 @@ impl Sequence {
             None => (0.0, 0.0),
         }
     }
-}
-
-fn unreachable_normal() -> Normal<f64> {
-    // Normal::new(0, 0.1) cannot fail; this keeps the library free of unwrap.
-    Normal::new(0.0, 1.0).unwrap_or_else(|_| unreachable_normal())
 }
 
 /// Parked cars for each pass: the map pass fills each slot with probability 0.65; each later
