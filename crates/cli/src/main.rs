@@ -4,6 +4,7 @@
 
 mod commands;
 mod output;
+mod pipeline;
 mod radar_input;
 
 use clap::{Parser, Subcommand};
@@ -26,6 +27,17 @@ enum Command {
     Simulate(commands::simulate::SimulateArgs),
     /// Generate the synthetic milliSonic-style benchmark (mini or standard preset).
     Dataset(commands::simulate::DatasetArgs),
+    /// Train the spatial encoder (triplet loss, hard negatives) and export it as ONNX.
+    Train(commands::train::TrainArgs),
+    /// The paper's evaluation: recall@N, max F1, PR curve and recall by offset, per sequence.
+    Eval(commands::eval::EvalArgs),
+    /// Map files: build one from a capture or heatmaps with poses.
+    #[command(subcommand)]
+    Index(commands::map::IndexCommand),
+    /// Match every frame of a capture (or heatmaps) against a map; JSON lines on stdout.
+    Query(commands::map::QueryArgs),
+    /// The whole pipeline on the simulated mini benchmark with the shipped model (no download).
+    Demo(commands::demo::DemoArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -35,6 +47,11 @@ fn main() -> std::process::ExitCode {
         Command::RadarConfig(args) => commands::radar_config::run(args),
         Command::Simulate(args) => commands::simulate::run_simulate(args),
         Command::Dataset(args) => commands::simulate::run_dataset(args),
+        Command::Train(args) => commands::train::run(args),
+        Command::Eval(args) => commands::eval::run(args),
+        Command::Index(commands::map::IndexCommand::Build(args)) => commands::map::run_build(args),
+        Command::Query(args) => commands::map::run_query(args),
+        Command::Demo(args) => commands::demo::run(args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

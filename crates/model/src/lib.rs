@@ -10,6 +10,8 @@
 
 pub mod onnx_writer;
 
+use mmplace_core::heatmap::Heatmap;
+
 use std::sync::Arc;
 
 use thiserror::Error;
@@ -175,4 +177,27 @@ impl Encoder {
         }
         Ok(out)
     }
+}
+
+/// The model input for `heatmap`, as the paper's loader makes it: the first `range_bins`
+/// columns and every k-th angle row (see [`Heatmap::resampled`]), divided by the frame maximum.
+///
+/// Refused: sizes the heatmap cannot give, non-finite cells, and an all-zero heatmap (nothing
+/// to normalise by — a dead capture, not a place).
+pub fn prepare_input(heatmap: &Heatmap, angle_bins: usize, range_bins: usize) -> Result<Vec<f32>, ModelError> {
+    let cut = heatmap.resampled(angle_bins, range_bins).map_err(|e| ModelError::Input(e.to_string()))?;
+    if let Some(i) = cut.values.iter().position(|v| !v.is_finite()) {
+        return Err(ModelError::Input(format!(
+            "heatmap cell (angle {}, range {}) is not finite",
+            i / range_bins,
+            i % range_bins
+        )));
+    }
+    let max = cut.values.iter().fold(0.0f32, |m, &v| m.max(v));
+    if max <= 0.0 {
+        return Err(ModelError::Input("the heatmap is all zero (or negative): nothing to normalise by".into()));
+    }
+    let mut values = cut.values;
+    values.iter_mut().for_each(|v| *v /= max);
+    Ok(values)
 }

@@ -330,14 +330,16 @@ pub fn generate_dataset(plan: &DatasetPlan, out: &Path, raw: bool, only: Option<
     let progress = MultiProgress::new();
     let mut records = Vec::new();
     for sp in &plan.sequences {
-        if wanted.as_ref().is_some_and(|w| !w.contains(&sp.index)) {
-            continue;
-        }
-        let seq = Sequence::new(&sp.spec, &plan.radar, FrontEndSpec::default(), plan.device_seed)?;
+        let asked = wanted.as_ref().is_none_or(|w| w.contains(&sp.index));
         let dir = out.join(sp.name());
         let marker_path = dir.join(".complete");
         let marker = completion_marker(sp, raw, &plan.radar, &plan.heatmap);
         let reuse = std::fs::read_to_string(&marker_path).is_ok_and(|m| m == marker);
+        // A sequence not asked for stays listed in dataset.json if an earlier run finished it.
+        if !asked && !reuse {
+            continue;
+        }
+        let seq = Sequence::new(&sp.spec, &plan.radar, FrontEndSpec::default(), plan.device_seed)?;
         let truths = if reuse {
             (0..seq.frame_count()).map(|k| seq.truth(k)).collect()
         } else {

@@ -1,0 +1,103 @@
+//! `mmplace demo`: the whole product in one command, with nothing to download — simulate the
+//! `mini` benchmark's test sequences with raw IF captures (or reuse them), run the shipped
+//! default encoder from the captures, build each map, query it, and report the paper's metrics.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use clap::Args;
+use mmplace_model::Encoder;
+use mmplace_sim::dataset;
+
+use crate::commands::eval::{EvalArgs, IndexKind, evaluate_sequence, markdown};
+use crate::commands::simulate::generate_dataset;
+use crate::output::write_bytes;
+use crate::pipeline::Source;
+
+/// The shipped default encoder, built into the binary.
+pub const DEFAULT_MODEL: &[u8] = include_bytes!("../../../../models/mmplace-default.onnx");
+
+/// Dataset seed of the demo. The shipped model was trained on the `standard` benchmark with
+/// seed 2024; this seed makes other worlds, so the demo never shows it a place it trained on.
+pub const DEMO_SEED: u64 = 7;
+
+/// Arguments of `mmplace demo`.
+#[derive(Debug, Args)]
+pub struct DemoArgs {
+    /// Where the simulated dataset lives (made once, reused) [default: ~/.cache/mmplace/data/demo-mini].
+    #[arg(long)]
+    data: Option<PathBuf>,
+    /// Where results and pictures go.
+    #[arg(long, default_value = "demo-out")]
+    out: PathBuf,
+    /// Encoder to use instead of the shipped one (ONNX).
+    #[arg(long)]
+    model: Option<PathBuf>,
+    /// Descriptor store.
+    #[arg(long, value_enum, default_value_t = IndexKind::Exact)]
+    index: IndexKind,
+}
+
+fn default_data() -> PathBuf {
+    let base = std::env::var_os("MMPLACE_DATA")
+        .map(PathBuf::from)
+        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache/mmplace/data")))
+        .unwrap_or_else(|| PathBuf::from(".mmplace-data"));
+    base.join("demo-mini")
+}
+
+/// Run `mmplace demo`.
+pub fn run(args: DemoArgs) -> Result<()> {
+    let t0 = Instant::now();
+    let data = args.data.clone().unwrap_or_else(default_data);
+    let plan = dataset::plan("mini", DEMO_SEED)?;
+    let tests: Vec<String> =
+        plan.sequences.iter().filter(|s| s.role == dataset::Role::Test).map(|s| s.index.to_string()).collect();
+    eprintln!("1/3 simulating the mini benchmark (seed {DEMO_SEED}, raw IF captures) in {}", data.display());
+    generate_dataset(&plan, &data, true, Some(&tests.join(",")))?;
+
+    let (encoder, model_name) = match &args.model {
+        Some(p) => (crate::pipeline::load_encoder(p)?, p.display().to_string()),
+        None => (Encoder::from_onnx_bytes(DEFAULT_MODEL).context("the shipped model")?, "shipped default model".into()),
+    };
+    let c = encoder.contract();
+    eprintln!(
+        "2/3 {model_name}: {}×{} heatmaps → {}-d descriptors; IF capture → heatmap → descriptor → map → match",
+        c.angle_bins, c.range_bins, c.descriptor_dim
+    );
+    std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
+    let eval_args = EvalArgs {
+        dataset: data.clone(),
+        model: args.model.clone().unwrap_or_else(|| PathBuf::from("(shipped)")),
+        index: args.index,
+        compact_dims: 248,
+        sequences: None,
+        source: Source::Captures,
+        map_fraction: 0.5,
+        radius: 3.0,
+        out: args.out.clone(),
+    };
+    let t1 = Instant::now();
+    let mut results = Vec::new();
+    let mut frames = 0;
+    for sp in plan.sequences.iter().filter(|s| s.role == dataset::Role::Test) {
+        let seq = mmplace_dataset::open_sequence(&data, sp.index)?;
+        frames += seq.frames.len();
+        results.push(evaluate_sequence(&seq, &encoder, &eval_args, &args.out)?);
+    }
+    let pipeline_s = t1.elapsed().as_secs_f64();
+    eprintln!("3/3 results");
+    let md = markdown(&results, &format!("mmplace demo: mini benchmark (seed {DEMO_SEED}), {model_name}, {:?} index", args.index));
+    println!("{md}");
+    println!(
+        "{frames} frames from IF capture to match in {pipeline_s:.1} s ({:.2} ms per frame on this machine, all cores); total {:.0} s",
+        pipeline_s * 1e3 / frames.max(1) as f64,
+        t0.elapsed().as_secs_f64()
+    );
+    write_bytes(&args.out.join("demo.md"), md.as_bytes())?;
+    let doc = serde_json::json!({ "seed": DEMO_SEED, "model": model_name, "index": args.index, "sequences": results });
+    write_bytes(&args.out.join("demo.json"), serde_json::to_string_pretty(&doc)?.as_bytes())?;
+    println!("pictures (PR curves, trajectories) and demo.json in {}", args.out.display());
+    Ok(())
+}

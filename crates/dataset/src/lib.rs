@@ -1,0 +1,327 @@
+//! Datasets in the milliSonic layout, real or simulated:
+//!
+//! ```text
+//! DIR/sequenceN/heatmap/<name ending in a frame number>.npy   float [angle, range]
+//! DIR/sequenceN/raw_data/radar_odometry.txt                  name t x y yaw_deg   (one line per frame)
+//! DIR/dataset.json                                           (simulator only) roles, passes, offsets
+//! ```
+//!
+//! Frames are matched between heatmaps and odometry by the number at the end of their names.
+//! Without `dataset.json` (the real dataset) the map/query split falls back to the paper's.
+
+pub mod npy;
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+use thiserror::Error;
+
+pub use npy::{heatmap_from_npy_bytes, read_heatmap};
+
+/// What is wrong with a dataset.
+#[derive(Debug, Error)]
+#[non_exhaustive]
+pub enum DatasetError {
+    /// A file or directory could not be read.
+    #[error("{path}: {source}")]
+    Io {
+        /// The path.
+        path: PathBuf,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// A file's content is malformed.
+    #[error("{path}: {message}")]
+    Format {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong, and where in it.
+        message: String,
+    },
+    /// The dataset lacks something asked for.
+    #[error("{0}")]
+    Missing(String),
+}
+
+/// A 2-D pose: position (m) and heading (degrees, as the odometry files store it).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pose {
+    /// x (m).
+    pub x: f64,
+    /// y (m).
+    pub y: f64,
+    /// Heading (degrees).
+    pub yaw_deg: f64,
+}
+
+/// One frame of a sequence.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Frame {
+    /// The frame number (from the file name).
+    pub index: usize,
+    /// The heatmap file.
+    pub heatmap: PathBuf,
+    /// Ground-truth pose.
+    pub pose: Pose,
+}
+
+/// Per-frame facts the simulator records (absent for real data).
+#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
+pub struct FrameFacts {
+    /// Pass of each frame (0 = map pass).
+    pub pass: Vec<usize>,
+    /// Lateral offset from the map pass (m).
+    pub lateral_offset_m: Vec<f64>,
+    /// Heading offset from the map pass (degrees).
+    pub rotation_offset_deg: Vec<f64>,
+    /// Whether the turntable was sweeping.
+    pub turntable_on: Vec<bool>,
+    /// Turntable angle (degrees).
+    #[serde(default)]
+    pub turntable_deg: Vec<f64>,
+}
+
+/// A sequence's description in the simulator's `dataset.json`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+pub struct SequenceMeta {
+    /// `sequenceN`.
+    pub name: String,
+    /// N.
+    pub index: usize,
+    /// `train` or `test`.
+    pub role: String,
+    /// `normal` or `hard`.
+    #[serde(default)]
+    pub difficulty: String,
+    /// Free text.
+    #[serde(default)]
+    pub description: String,
+    /// Frame count.
+    pub frames: usize,
+    /// Per-frame facts.
+    pub per_frame: FrameFacts,
+}
+
+#[derive(Debug, Deserialize)]
+struct DatasetJson {
+    sequences: Vec<SequenceMeta>,
+}
+
+/// A sequence: its frames in order, and the simulator's facts when there are any.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Sequence {
+    /// `sequenceN`.
+    pub name: String,
+    /// Its directory.
+    pub dir: PathBuf,
+    /// Frames sorted by number (only those with both a heatmap and a pose).
+    pub frames: Vec<Frame>,
+    /// Heatmaps that had no odometry line (skipped).
+    pub unposed_heatmaps: usize,
+    /// From `dataset.json`.
+    pub meta: Option<SequenceMeta>,
+}
+
+/// Which frames play which part.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Split {
+    /// Map (database) frames, indices into `Sequence::frames`.
+    pub database: Vec<usize>,
+    /// Query frames (for training: training queries).
+    pub queries: Vec<usize>,
+    /// Validation queries (training sequences only).
+    pub validation: Vec<usize>,
+}
+
+/// The official split sizes of the real training sequence (frames per part).
+pub const OFFICIAL_TRAIN_PART: usize = 5800;
+
+impl Sequence {
+    /// Database / training-query / validation split of a training sequence: the simulator's
+    /// passes 0, 1, 2 when known; otherwise the official 5800-frame parts when the sequence is
+    /// long enough, else thirds.
+    pub fn training_split(&self) -> Split {
+        let n = self.frames.len();
+        if let Some(passes) = self.passes() {
+            let of = |p: usize| (0..n).filter(|&i| passes[i] == p).collect::<Vec<_>>();
+            let rest: Vec<usize> = (0..n).filter(|&i| passes[i] >= 2).collect();
+            return Split { database: of(0), queries: of(1), validation: rest };
+        }
+        let part = if n >= 3 * OFFICIAL_TRAIN_PART { OFFICIAL_TRAIN_PART } else { n / 3 };
+        Split { database: (0..part).collect(), queries: (part..2 * part).collect(), validation: (2 * part..3 * part).collect() }
+    }
+
+    /// Map / query split of a test sequence: the simulator's map pass vs the rest when known,
+    /// otherwise the first `map_fraction` of the frames (the official sequence 1 split is
+    /// 10500 of 19000 frames, 0.553).
+    pub fn test_split(&self, map_fraction: f64) -> Split {
+        let n = self.frames.len();
+        if let Some(passes) = self.passes() {
+            return Split {
+                database: (0..n).filter(|&i| passes[i] == 0).collect(),
+                queries: (0..n).filter(|&i| passes[i] != 0).collect(),
+                validation: vec![],
+            };
+        }
+        let cut = ((n as f64) * map_fraction.clamp(0.0, 1.0)).round() as usize;
+        Split { database: (0..cut).collect(), queries: (cut..n).collect(), validation: vec![] }
+    }
+
+    /// Per-frame passes aligned with `frames`, when the simulator recorded them.
+    pub fn passes(&self) -> Option<Vec<usize>> {
+        self.per_frame(|f, i| f.pass.get(i).copied())
+    }
+
+    /// Per-frame (lateral m, rotation deg) offsets from the map pass, when recorded.
+    pub fn offsets(&self) -> Option<Vec<(f64, f64)>> {
+        self.per_frame(|f, i| Some((*f.lateral_offset_m.get(i)?, *f.rotation_offset_deg.get(i)?)))
+    }
+
+    fn per_frame<T>(&self, get: impl Fn(&FrameFacts, usize) -> Option<T>) -> Option<Vec<T>> {
+        let facts = &self.meta.as_ref()?.per_frame;
+        self.frames.iter().map(|f| get(facts, f.index)).collect()
+    }
+}
+
+/// The sequences under `root` (`sequenceN` directories), by N.
+pub fn list_sequences(root: &Path) -> Result<Vec<usize>, DatasetError> {
+    let entries = std::fs::read_dir(root).map_err(|source| DatasetError::Io { path: root.into(), source })?;
+    let mut out = Vec::new();
+    for e in entries {
+        let e = e.map_err(|source| DatasetError::Io { path: root.into(), source })?;
+        let name = e.file_name();
+        if let Some(n) = name.to_str().and_then(|s| s.strip_prefix("sequence")).and_then(|s| s.parse().ok())
+            && e.path().join("heatmap").is_dir()
+        {
+            out.push(n);
+        }
+    }
+    out.sort_unstable();
+    Ok(out)
+}
+
+/// Open `root/sequenceN`.
+pub fn open_sequence(root: &Path, index: usize) -> Result<Sequence, DatasetError> {
+    let name = format!("sequence{index}");
+    let dir = root.join(&name);
+    let heatmap_dir = dir.join("heatmap");
+    let odometry_path = dir.join("raw_data").join("radar_odometry.txt");
+    if !heatmap_dir.is_dir() {
+        return Err(DatasetError::Missing(format!("{} is not a directory", heatmap_dir.display())));
+    }
+    let text = std::fs::read_to_string(&odometry_path)
+        .map_err(|source| DatasetError::Io { path: odometry_path.clone(), source })?;
+    let poses = parse_odometry(&text).map_err(|message| DatasetError::Format { path: odometry_path.clone(), message })?;
+
+    let mut heatmaps = BTreeMap::new();
+    let entries =
+        std::fs::read_dir(&heatmap_dir).map_err(|source| DatasetError::Io { path: heatmap_dir.clone(), source })?;
+    for e in entries {
+        let e = e.map_err(|source| DatasetError::Io { path: heatmap_dir.clone(), source })?;
+        let path = e.path();
+        if path.extension().is_some_and(|x| x == "npy")
+            && let Some(n) = path.file_stem().and_then(|s| s.to_str()).and_then(trailing_number)
+            && heatmaps.insert(n, path.clone()).is_some()
+        {
+            return Err(DatasetError::Format {
+                path: heatmap_dir.clone(),
+                message: format!("two heatmaps carry frame number {n}"),
+            });
+        }
+    }
+    if heatmaps.is_empty() {
+        return Err(DatasetError::Missing(format!("no .npy heatmaps in {}", heatmap_dir.display())));
+    }
+    let mut unposed = 0;
+    let mut frames = Vec::with_capacity(heatmaps.len());
+    for (index, heatmap) in heatmaps {
+        match poses.get(&index) {
+            Some(&pose) => frames.push(Frame { index, heatmap, pose }),
+            None => unposed += 1,
+        }
+    }
+    if frames.is_empty() {
+        return Err(DatasetError::Format {
+            path: odometry_path,
+            message: "no odometry line matches a heatmap's frame number".into(),
+        });
+    }
+    let meta = read_meta(root)?.and_then(|all| all.into_iter().find(|m| m.index == index));
+    Ok(Sequence { name, dir, frames, unposed_heatmaps: unposed, meta })
+}
+
+/// The simulator's per-sequence descriptions, if `root/dataset.json` exists.
+pub fn read_meta(root: &Path) -> Result<Option<Vec<SequenceMeta>>, DatasetError> {
+    let path = root.join("dataset.json");
+    let text = match std::fs::read_to_string(&path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(source) => return Err(DatasetError::Io { path, source }),
+    };
+    let doc: DatasetJson =
+        serde_json::from_str(&text).map_err(|e| DatasetError::Format { path: path.clone(), message: e.to_string() })?;
+    Ok(Some(doc.sequences))
+}
+
+/// Frame number → pose from `radar_odometry.txt` (name t x y yaw_deg; blank lines and `#`
+/// comments ignored). Errors name the line.
+pub fn parse_odometry(text: &str) -> Result<BTreeMap<usize, Pose>, String> {
+    let mut out = BTreeMap::new();
+    for (k, line) in text.lines().enumerate() {
+        let line = line.trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let cols: Vec<&str> = line.split(|c: char| c.is_whitespace() || c == ',').filter(|s| !s.is_empty()).collect();
+        if cols.len() < 5 {
+            return Err(format!("line {}: {} columns, expected name t x y yaw", k + 1, cols.len()));
+        }
+        let name = cols[0].trim_end_matches(".npy");
+        let index = trailing_number(name)
+            .ok_or_else(|| format!("line {}: frame name `{}` does not end in a number", k + 1, cols[0]))?;
+        let num = |c: usize, what: &str| -> Result<f64, String> {
+            let v: f64 = cols[c].parse().map_err(|_| format!("line {}: {what} `{}` is not a number", k + 1, cols[c]))?;
+            if v.is_finite() { Ok(v) } else { Err(format!("line {}: {what} is {v}", k + 1)) }
+        };
+        let pose = Pose { x: num(2, "x")?, y: num(3, "y")?, yaw_deg: num(4, "yaw")? };
+        if out.insert(index, pose).is_some() {
+            return Err(format!("line {}: frame {index} appears twice", k + 1));
+        }
+    }
+    if out.is_empty() {
+        return Err("no odometry lines".into());
+    }
+    Ok(out)
+}
+
+/// The run of decimal digits at the end of `s`.
+fn trailing_number(s: &str) -> Option<usize> {
+    let digits = s.len() - s.trim_end_matches(|c: char| c.is_ascii_digit()).len();
+    if digits == 0 { None } else { s[s.len() - digits..].parse().ok() }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn odometry_lines_are_parsed_and_errors_name_the_line() {
+        let text = "00000 0.0 1.5 -2.0 90.0\n\n# comment\nframe_00007 0.7 3 4 -10\n";
+        let poses = parse_odometry(text).unwrap();
+        assert_eq!(poses.len(), 2);
+        assert_eq!(poses[&0], Pose { x: 1.5, y: -2.0, yaw_deg: 90.0 });
+        assert_eq!(poses[&7], Pose { x: 3.0, y: 4.0, yaw_deg: -10.0 });
+        assert_eq!(parse_odometry("00000 0 1 2\n").unwrap_err(), "line 1: 4 columns, expected name t x y yaw");
+        assert_eq!(parse_odometry("00000 0 1 2 3\nx 0 1 2 3").unwrap_err(), "line 2: frame name `x` does not end in a number");
+        assert_eq!(parse_odometry("00000 0 1 nan 3").unwrap_err(), "line 1: y is NaN");
+        assert_eq!(parse_odometry("00001 0 1 2 3\n1 0 1 2 3").unwrap_err(), "line 2: frame 1 appears twice");
+    }
+
+    #[test]
+    fn trailing_numbers() {
+        assert_eq!(trailing_number("1656579345_00042"), Some(42));
+        assert_eq!(trailing_number("00000"), Some(0));
+        assert_eq!(trailing_number("abc"), None);
+    }
+}

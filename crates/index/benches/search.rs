@@ -1,0 +1,80 @@
+//! Query time per descriptor, one thread, for 10k and 100k entries, exact and compact, with
+//! trajectory-like synthetic descriptors (512-d default encoder, 6144-d paper encoder).
+//!
+//! `cargo bench -p mmplace-index --bench search` (set `MMPLACE_BENCH_QUICK=1` to skip 100k).
+//! Prints the median of 5 runs of 50 queries and the spread.
+
+use std::hint::black_box;
+use std::time::Instant;
+
+use mmplace_index::{CompactParams, MapIndex, Place};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+
+fn descriptors(n: usize, dim: usize, seed: u64) -> Vec<f32> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut state: Vec<f32> = (0..dim).map(|_| StandardNormal.sample(&mut rng)).collect();
+    let mut out = Vec::with_capacity(n * dim);
+    for _ in 0..n {
+        for s in state.iter_mut() {
+            *s = 0.97 * *s + 0.25 * gauss(&mut rng);
+        }
+        let norm = state.iter().map(|s| s.max(0.0).powi(2)).sum::<f32>().sqrt();
+        out.extend(state.iter().map(|s| s.max(0.0) / norm));
+    }
+    out
+}
+
+fn time_queries(map: &MapIndex, queries: &[f32], dim: usize) -> (f64, f64, f64) {
+    let mut runs = Vec::new();
+    for _ in 0..5 {
+        let t = Instant::now();
+        for q in queries.chunks(dim) {
+            black_box(map.search(q, 10).expect("search"));
+        }
+        runs.push(t.elapsed().as_secs_f64() * 1e3 / (queries.len() / dim) as f64);
+    }
+    runs.sort_by(f64::total_cmp);
+    (runs[2], runs[0], runs[4])
+}
+
+fn main() {
+    let quick = std::env::var("MMPLACE_BENCH_QUICK").is_ok();
+    let sizes: &[usize] = if quick { &[10_000] } else { &[10_000, 100_000] };
+    println!("| dim | entries | store | bytes/entry | ms/query (median) | spread |");
+    println!("|---|---|---|---|---|---|");
+    for &dim in &[512usize, 6144] {
+        for &n in sizes {
+            // The compact basis is learned on the first 10k entries; the rest are added to it,
+            // as a map that grows while driving.
+            let learn = n.min(10_000);
+            let data = descriptors(n, dim, 1);
+            let mut exact = MapIndex::new(dim).expect("map");
+            for (i, d) in data.chunks(dim).enumerate().take(learn) {
+                exact.add(d, Place { x: i as f64, y: 0.0, yaw_deg: 0.0, frame: i as u32, sequence: "s".into() }).expect("add");
+            }
+            let t = Instant::now();
+            let mut compact = exact.compact(CompactParams::default()).expect("compact");
+            let learn_s = t.elapsed().as_secs_f64();
+            for (i, d) in data.chunks(dim).enumerate().skip(learn) {
+                let p = Place { x: i as f64, y: 0.0, yaw_deg: 0.0, frame: i as u32, sequence: "s".into() };
+                exact.add(d, p.clone()).expect("add");
+                compact.add(d, p).expect("add");
+            }
+            let queries = descriptors(50, dim, 2);
+            for (name, map) in [("exact", &exact), ("compact", &compact)] {
+                let (median, lo, hi) = time_queries(map, &queries, dim);
+                println!(
+                    "| {dim} | {n} | {name} | {} | {median:.3} | {lo:.3}–{hi:.3} |",
+                    map.bytes_per_entry()
+                );
+            }
+            eprintln!("(learning the compact basis on {learn} × {dim}: {learn_s:.1} s)");
+        }
+    }
+}
+
+fn gauss(rng: &mut ChaCha8Rng) -> f32 {
+    StandardNormal.sample(rng)
+}

@@ -1,0 +1,299 @@
+//! The place map: L2-normalised descriptors with their poses, searched by Euclidean distance.
+//!
+//! Two stores behind one API:
+//! - **exact**: f32 descriptors, brute force done well (norms kept, blocked dot products the
+//!   compiler vectorises, several queries per pass over the map);
+//! - **compact**: learned on the map's own descriptors — PCA to `dims` components, each stored
+//!   as an 8-bit code (per-component range), plus the squared norm of what PCA drops. The query
+//!   stays in f32 (asymmetric distance), so `dims + 4` bytes per entry; 6144-d paper
+//!   descriptors at 252 bytes instead of 24 KiB.
+//!
+//! Entries can be added at any time (a map grows while driving; compact entries are encoded
+//! with the learned basis), searched for the top K, or only near a pose prior. The binary file
+//! format is in [`format`]. Pure: no files, threads or clocks.
+
+pub mod format;
+pub mod kernels;
+pub mod pca;
+
+use std::collections::HashMap;
+
+use thiserror::Error;
+
+pub use pca::Pca;
+
+/// What went wrong.
+#[derive(Debug, Error, PartialEq)]
+#[non_exhaustive]
+pub enum IndexError {
+    /// A descriptor of the wrong length, or with non-finite values.
+    #[error("descriptor: {0}")]
+    Descriptor(String),
+    /// A parameter that cannot be used.
+    #[error("parameter: {0}")]
+    Parameter(String),
+    /// A map file that cannot be read.
+    #[error("map file: {0}")]
+    Format(String),
+}
+
+/// Where a map entry was recorded.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Place {
+    /// x (m).
+    pub x: f64,
+    /// y (m).
+    pub y: f64,
+    /// Heading (degrees).
+    pub yaw_deg: f64,
+    /// Frame number in its sequence.
+    pub frame: u32,
+    /// Sequence (or capture) name.
+    pub sequence: String,
+}
+
+/// One search result.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Match {
+    /// Entry index in the map.
+    pub entry: usize,
+    /// Euclidean descriptor distance (approximate in compact mode).
+    pub distance: f32,
+}
+
+/// How descriptors are stored.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) enum Store {
+    Exact { vectors: Vec<f32>, norms: Vec<f32> },
+    Compact(Compact),
+}
+
+/// PCA + 8-bit codes + residual norms.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct Compact {
+    pub(crate) pca: Pca,
+    /// Per component: the value of code 0 and the step between codes.
+    pub(crate) low: Vec<f32>,
+    pub(crate) step: Vec<f32>,
+    pub(crate) codes: Vec<u8>,
+    /// ‖x − mean − Pᵀ P (x − mean)‖² per entry: what the projection drops.
+    pub(crate) residual: Vec<f32>,
+}
+
+impl Compact {
+    fn encode(&self, x: &[f32], codes: &mut Vec<u8>) -> f32 {
+        let (y, residual) = self.pca.project_with_residual(x);
+        codes.extend(y.iter().zip(self.low.iter().zip(&self.step)).map(|(&v, (&lo, &st))| {
+            if st > 0.0 { ((v - lo) / st).round().clamp(0.0, 255.0) as u8 } else { 0 }
+        }));
+        residual
+    }
+}
+
+/// The map.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MapIndex {
+    pub(crate) dim: usize,
+    pub(crate) places: Vec<Place>,
+    pub(crate) store: Store,
+}
+
+/// How a [`MapIndex::compact`] is learned.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CompactParams {
+    /// PCA components kept (one byte each per entry).
+    pub dims: usize,
+    /// Seed of the randomised PCA.
+    pub seed: u64,
+}
+
+impl Default for CompactParams {
+    fn default() -> Self {
+        CompactParams { dims: 248, seed: 1 }
+    }
+}
+
+fn check_descriptor(dim: usize, d: &[f32]) -> Result<(), IndexError> {
+    if d.len() != dim {
+        return Err(IndexError::Descriptor(format!("{} values; this map holds {dim}-d descriptors", d.len())));
+    }
+    if let Some(i) = d.iter().position(|v| !v.is_finite()) {
+        return Err(IndexError::Descriptor(format!("value {i} is {}", d[i])));
+    }
+    Ok(())
+}
+
+impl MapIndex {
+    /// An empty exact map of `dim`-d descriptors.
+    pub fn new(dim: usize) -> Result<Self, IndexError> {
+        if dim == 0 {
+            return Err(IndexError::Parameter("descriptor length 0".into()));
+        }
+        Ok(MapIndex { dim, places: Vec::new(), store: Store::Exact { vectors: Vec::new(), norms: Vec::new() } })
+    }
+
+    /// Descriptor length.
+    pub fn dim(&self) -> usize {
+        self.dim
+    }
+
+    /// Entries.
+    pub fn len(&self) -> usize {
+        self.places.len()
+    }
+
+    /// Whether the map is empty.
+    pub fn is_empty(&self) -> bool {
+        self.places.is_empty()
+    }
+
+    /// The place of entry `i`.
+    pub fn place(&self, i: usize) -> Option<&Place> {
+        self.places.get(i)
+    }
+
+    /// All places, in entry order.
+    pub fn places(&self) -> &[Place] {
+        &self.places
+    }
+
+    /// Whether descriptors are stored compactly.
+    pub fn is_compact(&self) -> bool {
+        matches!(self.store, Store::Compact(_))
+    }
+
+    /// Bytes of descriptor storage per entry.
+    pub fn bytes_per_entry(&self) -> usize {
+        match &self.store {
+            Store::Exact { .. } => self.dim * 4 + 4,
+            Store::Compact(c) => c.pca.dims() + 4,
+        }
+    }
+
+    /// Add one entry (compact maps encode it with their learned basis).
+    pub fn add(&mut self, descriptor: &[f32], place: Place) -> Result<usize, IndexError> {
+        check_descriptor(self.dim, descriptor)?;
+        if !(place.x.is_finite() && place.y.is_finite() && place.yaw_deg.is_finite()) {
+            return Err(IndexError::Parameter(format!("pose ({}, {}, {}) is not finite", place.x, place.y, place.yaw_deg)));
+        }
+        match &mut self.store {
+            Store::Exact { vectors, norms } => {
+                vectors.extend_from_slice(descriptor);
+                norms.push(kernels::squared_norm(descriptor));
+            }
+            Store::Compact(c) => {
+                let mut codes = std::mem::take(&mut c.codes);
+                let r = c.encode(descriptor, &mut codes);
+                c.codes = codes;
+                c.residual.push(r);
+            }
+        }
+        self.places.push(place);
+        Ok(self.places.len() - 1)
+    }
+
+    /// A compact copy of this exact map, learned on its own descriptors.
+    pub fn compact(&self, params: CompactParams) -> Result<MapIndex, IndexError> {
+        let Store::Exact { vectors, .. } = &self.store else {
+            return Err(IndexError::Parameter("the map is already compact".into()));
+        };
+        let n = self.len();
+        if n < 2 {
+            return Err(IndexError::Parameter(format!("{n} entries: a compact map is learned from at least 2")));
+        }
+        let dims = params.dims.min(self.dim).min(n);
+        if dims == 0 {
+            return Err(IndexError::Parameter(format!("{} PCA components", params.dims)));
+        }
+        let pca = Pca::learn(vectors, self.dim, dims, params.seed)?;
+        // Code range per component from the map's own projections.
+        let projected: Vec<Vec<f32>> = vectors.chunks(self.dim).map(|x| pca.project(x)).collect();
+        let (mut low, mut high) = (vec![f32::INFINITY; dims], vec![f32::NEG_INFINITY; dims]);
+        for y in &projected {
+            for j in 0..dims {
+                low[j] = low[j].min(y[j]);
+                high[j] = high[j].max(y[j]);
+            }
+        }
+        let step: Vec<f32> = low.iter().zip(&high).map(|(l, h)| (h - l) / 255.0).collect();
+        let mut c = Compact { pca, low, step, codes: Vec::with_capacity(n * dims), residual: Vec::with_capacity(n) };
+        let mut codes = Vec::with_capacity(n * dims);
+        for x in vectors.chunks(self.dim) {
+            let r = c.encode(x, &mut codes);
+            c.residual.push(r);
+        }
+        c.codes = codes;
+        Ok(MapIndex { dim: self.dim, places: self.places.clone(), store: Store::Compact(c) })
+    }
+
+    /// The `k` nearest entries to `query`, nearest first.
+    pub fn search(&self, query: &[f32], k: usize) -> Result<Vec<Match>, IndexError> {
+        Ok(self.search_batch(query, 1, k)?.pop().unwrap_or_default())
+    }
+
+    /// The `k` nearest entries to each of `n` queries laid end to end.
+    pub fn search_batch(&self, queries: &[f32], n: usize, k: usize) -> Result<Vec<Vec<Match>>, IndexError> {
+        self.search_filtered(queries, n, k, None)
+    }
+
+    /// The `k` nearest entries among those recorded within `radius_m` of `(x, y)` (a pose prior).
+    pub fn search_near(&self, query: &[f32], k: usize, x: f64, y: f64, radius_m: f64) -> Result<Vec<Match>, IndexError> {
+        if !(radius_m >= 0.0 && x.is_finite() && y.is_finite()) {
+            return Err(IndexError::Parameter(format!("prior ({x}, {y}) radius {radius_m}")));
+        }
+        let r2 = radius_m * radius_m;
+        let allowed: Vec<usize> =
+            (0..self.len()).filter(|&i| (self.places[i].x - x).powi(2) + (self.places[i].y - y).powi(2) <= r2).collect();
+        Ok(self.search_filtered(query, 1, k, Some(&allowed))?.pop().unwrap_or_default())
+    }
+
+    fn search_filtered(
+        &self,
+        queries: &[f32],
+        n: usize,
+        k: usize,
+        allowed: Option<&[usize]>,
+    ) -> Result<Vec<Vec<Match>>, IndexError> {
+        if queries.len() != n * self.dim {
+            return Err(IndexError::Descriptor(format!("{} values for {n} queries of {}", queries.len(), self.dim)));
+        }
+        for q in queries.chunks(self.dim) {
+            check_descriptor(self.dim, q)?;
+        }
+        let k = k.min(self.len());
+        if k == 0 || n == 0 {
+            return Ok(vec![Vec::new(); n]);
+        }
+        let mut tops: Vec<kernels::TopK> = (0..n).map(|_| kernels::TopK::new(k)).collect();
+        match &self.store {
+            Store::Exact { vectors, norms } => {
+                let qnorms: Vec<f32> = queries.chunks(self.dim).map(kernels::squared_norm).collect();
+                kernels::exact_scan(vectors, norms, self.dim, queries, &qnorms, allowed, &mut tops);
+            }
+            Store::Compact(c) => {
+                for (q, top) in queries.chunks(self.dim).zip(tops.iter_mut()) {
+                    let (y, rq) = c.pca.project_with_residual(q);
+                    kernels::compact_scan(&c.codes, &c.low, &c.step, &c.residual, &y, rq, allowed, top);
+                }
+            }
+        }
+        Ok(tops.into_iter().map(|t| t.into_sorted()).collect())
+    }
+
+    /// Sequence names in first-seen order, and each entry's position in that list.
+    pub(crate) fn sequence_table(&self) -> (Vec<String>, Vec<u32>) {
+        let mut names = Vec::new();
+        let mut ids = HashMap::new();
+        let per_entry = self
+            .places
+            .iter()
+            .map(|p| {
+                *ids.entry(p.sequence.clone()).or_insert_with(|| {
+                    names.push(p.sequence.clone());
+                    names.len() as u32 - 1
+                })
+            })
+            .collect();
+        (names, per_entry)
+    }
+}
