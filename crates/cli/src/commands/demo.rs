@@ -77,6 +77,7 @@ pub fn run(args: DemoArgs) -> Result<()> {
         map_fraction: 0.5,
         radius: 3.0,
         out: args.out.clone(),
+        save_descriptors: false,
     };
     let t1 = Instant::now();
     let mut results = Vec::new();

@@ -13,7 +13,7 @@ use mmplace_model::Encoder;
 use mmplace_viz::{Scatter, Segments, Series, line_plot_png, top_down_png};
 use serde::Serialize;
 
-use crate::output::write_bytes;
+use crate::output::{write_bytes, write_npy_f32};
 use crate::pipeline::{Source, embed_all, load_encoder, model_inputs};
 
 /// Index stores.
@@ -57,6 +57,9 @@ pub struct EvalArgs {
     /// Output directory for eval.json, eval.md and the pictures.
     #[arg(long, default_value = "eval-out")]
     pub out: PathBuf,
+    /// Also write each sequence's descriptors and positions as .npy (for peer comparisons).
+    #[arg(long)]
+    pub save_descriptors: bool,
 }
 
 /// One sequence's evaluation.
@@ -88,6 +91,16 @@ pub fn evaluate_sequence(seq: &Sequence, encoder: &Encoder, args: &EvalArgs, out
     drop(q_inputs);
 
     let dim = encoder.contract().descriptor_dim;
+    if args.save_descriptors {
+        let xy = |ids: &[usize]| -> Vec<f32> {
+            ids.iter().flat_map(|&i| [seq.frames[i].pose.x as f32, seq.frames[i].pose.y as f32]).collect()
+        };
+        let (nd, nq) = (split.database.len() as u64, split.queries.len() as u64);
+        write_npy_f32(&out.join(format!("{}_map.npy", seq.name)), &[nd, dim as u64], &db)?;
+        write_npy_f32(&out.join(format!("{}_queries.npy", seq.name)), &[nq, dim as u64], &queries)?;
+        write_npy_f32(&out.join(format!("{}_map_xy.npy", seq.name)), &[nd, 2], &xy(&split.database))?;
+        write_npy_f32(&out.join(format!("{}_queries_xy.npy", seq.name)), &[nq, 2], &xy(&split.queries))?;
+    }
     let mut map = MapIndex::new(dim)?;
     for (k, &i) in split.database.iter().enumerate() {
         let f = &seq.frames[i];
