@@ -1,6 +1,5 @@
 //! The epoch loop: feature cache, mining, triplet gradients on worker threads, SGD, validation.
 
-use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 use burn::tensor::activation::relu;
@@ -372,24 +371,24 @@ fn batch_gradient(
     triplets: &[Triplet],
 ) -> Result<(f64, Vec<ConvWeights>), TrainError> {
     let arch = Architecture::from(&state.config.arch);
-    let next = AtomicUsize::new(0);
     let workers = state.config.workers.clamp(1, triplets.len().max(1));
     let margin = state.config.mining.margin;
+    // Worker w takes triplets w, w + workers, …, and the sums are added in worker order: the
+    // same seed and worker count give bit-identical weights, however the threads are scheduled.
     let results: Vec<Result<(f64, Vec<ConvWeights>), TrainError>> = std::thread::scope(|s| {
         let handles: Vec<_> = (0..workers)
-            .map(|_| {
-                s.spawn(|| {
+            .map(|w| {
+                let arch = &arch;
+                s.spawn(move || {
                     let mut sum = zeros_like(&state.weights);
                     let mut loss = 0.0;
-                    loop {
-                        let k = next.fetch_add(1, Ordering::Relaxed);
-                        let Some(t) = triplets.get(k) else { break };
+                    for t in triplets.iter().skip(w).step_by(workers) {
                         let mut inputs: Vec<&[f32]> = vec![
                             data.train_queries.inputs[t.query].as_slice(),
                             data.database.inputs[t.positive].as_slice(),
                         ];
                         inputs.extend(t.negatives.iter().map(|&n| data.database.inputs[n].as_slice()));
-                        let (l, g) = triplet_gradient(&arch, &state.weights, &inputs, margin)?;
+                        let (l, g) = triplet_gradient(arch, &state.weights, &inputs, margin)?;
                         loss += l;
                         add_into(&mut sum, &g);
                     }

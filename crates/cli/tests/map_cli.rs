@@ -1,0 +1,96 @@
+//! `mmplace eval`, `index build` and `query` on a simulated sequence with the shipped model:
+//! the capture path and the heatmap path agree, a map queried with its own frames finds each
+//! frame, and a damaged map file is refused by name.
+#![allow(clippy::unwrap_used, missing_docs)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn mmplace(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_mmplace")).args(args).output().expect("binary runs")
+}
+
+fn ok(o: &Output) {
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+fn model() -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/mmplace-default.onnx").to_str().unwrap().to_string()
+}
+
+fn dataset(dir: &Path) -> PathBuf {
+    let data = dir.join("data");
+    ok(&mmplace(&["dataset", "--preset", "mini", "--seed", "7", "--sequences", "1", "--raw", "--out", data.to_str().unwrap()]));
+    data
+}
+
+fn eval(data: &Path, out: &Path, extra: &[&str]) -> serde_json::Value {
+    let mut args = vec!["eval", "--dataset", data.to_str().unwrap(), "--out", out.to_str().unwrap()];
+    let m = model();
+    args.extend_from_slice(&["--model", &m, "--sequences", "1"]);
+    args.extend_from_slice(extra);
+    let o = mmplace(&args);
+    ok(&o);
+    assert!(String::from_utf8_lossy(&o.stdout).contains("| sequence1 |"));
+    assert!(out.join("sequence1_pr.png").exists() && out.join("sequence1_trajectory.png").exists());
+    serde_json::from_str(&std::fs::read_to_string(out.join("eval.json")).unwrap()).unwrap()
+}
+
+#[test]
+fn eval_from_captures_equals_eval_from_heatmaps_and_recognises_places() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dataset(dir.path());
+    let a = eval(&data, &dir.path().join("a"), &[]);
+    let b = eval(&data, &dir.path().join("b"), &["--source", "captures"]);
+    let (ra, rb) = (&a["sequences"][0]["report"], &b["sequences"][0]["report"]);
+    assert_eq!(ra, rb, "the capture pipeline must give the same descriptors as the stored heatmaps");
+    let r1 = ra["recall"][0][1].as_f64().unwrap();
+    assert!(r1 >= 0.9, "recall@1 {r1}");
+    assert!(ra["max_f1"].as_f64().unwrap() > 0.8);
+    let c = eval(&data, &dir.path().join("c"), &["--index", "compact"]);
+    let rc = c["sequences"][0]["report"]["recall"][0][1].as_f64().unwrap();
+    assert!(rc >= r1 - 0.02, "compact recall@1 {rc} vs exact {r1}");
+    assert_eq!(c["sequences"][0]["bytes_per_entry"], 252);
+}
+
+#[test]
+fn a_map_queried_with_its_own_capture_finds_every_frame() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dataset(dir.path());
+    let raw = data.join("sequence1/raw_data");
+    let (bin, cfg, poses) = (raw.join("adc_data.bin"), raw.join("radar.cfg"), raw.join("radar_odometry.txt"));
+    let map = dir.path().join("route.mmpmap");
+    let m = model();
+    let capture = ["--capture", bin.to_str().unwrap(), "--radar-config", cfg.to_str().unwrap()];
+    let mut build = vec!["index", "build", "--poses", poses.to_str().unwrap(), "--model", &m, "--out", map.to_str().unwrap()];
+    build.extend_from_slice(&capture);
+    ok(&mmplace(&build));
+    let mut query = vec!["query", "--map", map.to_str().unwrap(), "--model", &m, "--top", "1"];
+    query.extend_from_slice(&capture);
+    let o = mmplace(&query);
+    ok(&o);
+    let lines: Vec<serde_json::Value> =
+        String::from_utf8_lossy(&o.stdout).lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    let frames = std::fs::read_to_string(&poses).unwrap().lines().count();
+    assert_eq!(lines.len(), frames);
+    for l in &lines {
+        assert_eq!(l["best"]["frame"], l["frame"], "{l}");
+        assert!(l["best"]["distance"].as_f64().unwrap() < 1e-3, "{l}");
+        assert_eq!(l["best"]["sequence"], "adc_data");
+    }
+
+    // A pose prior far from the route leaves nothing to match.
+    let mut far = query.clone();
+    far.extend_from_slice(&["--near", "5000,5000,10"]);
+    let o = mmplace(&far);
+    ok(&o);
+    assert!(String::from_utf8_lossy(&o.stdout).lines().all(|l| l.contains("\"best\":null")));
+
+    // A truncated map is refused with the reason, and the file is left as it was.
+    let bytes = std::fs::read(&map).unwrap();
+    std::fs::write(&map, &bytes[..bytes.len() - 100]).unwrap();
+    let o = mmplace(&query);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("checksum mismatch: the file is truncated or corrupt"), "{err}");
+}
