@@ -50,7 +50,9 @@ fn eval_from_captures_equals_eval_from_heatmaps_and_recognises_places() {
     let c = eval(&data, &dir.path().join("c"), &["--index", "compact"]);
     let rc = c["sequences"][0]["report"]["recall"][0][1].as_f64().unwrap();
     assert!(rc >= r1 - 0.02, "compact recall@1 {rc} vs exact {r1}");
-    assert_eq!(c["sequences"][0]["bytes_per_entry"], 252);
+    // PCA keeps at most as many components as the map has entries (136 here), at most 248.
+    let entries = c["sequences"][0]["map_entries"].as_u64().unwrap();
+    assert_eq!(c["sequences"][0]["bytes_per_entry"].as_u64().unwrap(), entries.min(248) + 4);
 }
 
 #[test]
