@@ -49,7 +49,14 @@ pub fn model_inputs(seq: &Sequence, frames: &[usize], encoder: &Encoder, source:
         Source::Captures => {
             let raw = seq.dir.join("raw_data");
             let numbers: Vec<usize> = frames.iter().map(|&i| seq.frames[i].index).collect();
-            let out = from_capture(&raw.join("radar.cfg"), &raw.join("adc_data.bin"), &numbers, c.angle_bins, c.range_bins, &pb)?;
+            let out = from_capture(
+                &raw.join("radar.cfg"),
+                &raw.join("adc_data.bin"),
+                &numbers,
+                c.angle_bins,
+                c.range_bins,
+                &pb,
+            )?;
             pb.finish_and_clear();
             out
         }

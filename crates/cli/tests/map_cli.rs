@@ -20,7 +20,18 @@ fn model() -> String {
 
 fn dataset(dir: &Path) -> PathBuf {
     let data = dir.join("data");
-    ok(&mmplace(&["dataset", "--preset", "mini", "--seed", "7", "--sequences", "1", "--raw", "--out", data.to_str().unwrap()]));
+    ok(&mmplace(&[
+        "dataset",
+        "--preset",
+        "mini",
+        "--seed",
+        "7",
+        "--sequences",
+        "1",
+        "--raw",
+        "--out",
+        data.to_str().unwrap(),
+    ]));
     data
 }
 
@@ -64,7 +75,8 @@ fn a_map_queried_with_its_own_capture_finds_every_frame() {
     let map = dir.path().join("route.mmpmap");
     let m = model();
     let capture = ["--capture", bin.to_str().unwrap(), "--radar-config", cfg.to_str().unwrap()];
-    let mut build = vec!["index", "build", "--poses", poses.to_str().unwrap(), "--model", &m, "--out", map.to_str().unwrap()];
+    let mut build =
+        vec!["index", "build", "--poses", poses.to_str().unwrap(), "--model", &m, "--out", map.to_str().unwrap()];
     build.extend_from_slice(&capture);
     ok(&mmplace(&build));
     let mut query = vec!["query", "--map", map.to_str().unwrap(), "--model", &m, "--top", "1"];

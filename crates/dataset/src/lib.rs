@@ -149,7 +149,11 @@ impl Sequence {
             return Split { database: of(0), queries: of(1), validation: rest };
         }
         let part = if n >= 3 * OFFICIAL_TRAIN_PART { OFFICIAL_TRAIN_PART } else { n / 3 };
-        Split { database: (0..part).collect(), queries: (part..2 * part).collect(), validation: (2 * part..3 * part).collect() }
+        Split {
+            database: (0..part).collect(),
+            queries: (part..2 * part).collect(),
+            validation: (2 * part..3 * part).collect(),
+        }
     }
 
     /// Map / query split of a test sequence: the simulator's map pass vs the rest when known,
@@ -212,7 +216,8 @@ pub fn open_sequence(root: &Path, index: usize) -> Result<Sequence, DatasetError
     }
     let text = std::fs::read_to_string(&odometry_path)
         .map_err(|source| DatasetError::Io { path: odometry_path.clone(), source })?;
-    let poses = parse_odometry(&text).map_err(|message| DatasetError::Format { path: odometry_path.clone(), message })?;
+    let poses =
+        parse_odometry(&text).map_err(|message| DatasetError::Format { path: odometry_path.clone(), message })?;
 
     let mut heatmaps = BTreeMap::new();
     let entries =
@@ -281,7 +286,8 @@ pub fn parse_odometry(text: &str) -> Result<BTreeMap<usize, Pose>, String> {
         let index = trailing_number(name)
             .ok_or_else(|| format!("line {}: frame name `{}` does not end in a number", k + 1, cols[0]))?;
         let num = |c: usize, what: &str| -> Result<f64, String> {
-            let v: f64 = cols[c].parse().map_err(|_| format!("line {}: {what} `{}` is not a number", k + 1, cols[c]))?;
+            let v: f64 =
+                cols[c].parse().map_err(|_| format!("line {}: {what} `{}` is not a number", k + 1, cols[c]))?;
             if v.is_finite() { Ok(v) } else { Err(format!("line {}: {what} is {v}", k + 1)) }
         };
         let pose = Pose { x: num(2, "x")?, y: num(3, "y")?, yaw_deg: num(4, "yaw")? };
@@ -313,7 +319,10 @@ mod tests {
         assert_eq!(poses[&0], Pose { x: 1.5, y: -2.0, yaw_deg: 90.0 });
         assert_eq!(poses[&7], Pose { x: 3.0, y: 4.0, yaw_deg: -10.0 });
         assert_eq!(parse_odometry("00000 0 1 2\n").unwrap_err(), "line 1: 4 columns, expected name t x y yaw");
-        assert_eq!(parse_odometry("00000 0 1 2 3\nx 0 1 2 3").unwrap_err(), "line 2: frame name `x` does not end in a number");
+        assert_eq!(
+            parse_odometry("00000 0 1 2 3\nx 0 1 2 3").unwrap_err(),
+            "line 2: frame name `x` does not end in a number"
+        );
         assert_eq!(parse_odometry("00000 0 1 nan 3").unwrap_err(), "line 1: y is NaN");
         assert_eq!(parse_odometry("00001 0 1 2 3\n1 0 1 2 3").unwrap_err(), "line 2: frame 1 appears twice");
     }
@@ -323,5 +332,39 @@ mod tests {
         assert_eq!(trailing_number("1656579345_00042"), Some(42));
         assert_eq!(trailing_number("00000"), Some(0));
         assert_eq!(trailing_number("abc"), None);
+    }
+}
+
+#[cfg(test)]
+mod layout_tests {
+    use super::*;
+
+    /// A real-dataset-like sequence: names with a prefix, no dataset.json, one heatmap without
+    /// a pose.
+    #[test]
+    fn real_layout_without_metadata_splits_in_thirds_and_matches_by_number() {
+        let root = tempfile::tempdir().unwrap();
+        let seq = root.path().join("sequence0");
+        std::fs::create_dir_all(seq.join("heatmap")).unwrap();
+        std::fs::create_dir_all(seq.join("raw_data")).unwrap();
+        let mut odometry = String::new();
+        for i in 0..9 {
+            std::fs::write(seq.join("heatmap").join(format!("1656_{i:05}.npy")), b"x").unwrap();
+            odometry.push_str(&format!("1656_{i:05} {}.5 {i} {} 0\n", i, 2 * i));
+        }
+        std::fs::write(seq.join("heatmap").join("1656_00042.npy"), b"x").unwrap();
+        std::fs::write(seq.join("raw_data").join("radar_odometry.txt"), odometry).unwrap();
+        let s = open_sequence(root.path(), 0).unwrap();
+        assert_eq!(s.frames.len(), 9);
+        assert_eq!(s.unposed_heatmaps, 1);
+        assert_eq!(s.frames[4].pose, Pose { x: 4.0, y: 8.0, yaw_deg: 0.0 });
+        assert!(s.frames[4].heatmap.ends_with("1656_00004.npy"));
+        assert!(s.meta.is_none() && s.passes().is_none());
+        let split = s.training_split();
+        assert_eq!((split.database, split.queries, split.validation), (vec![0, 1, 2], vec![3, 4, 5], vec![6, 7, 8]));
+        let test = s.test_split(10500.0 / 19000.0);
+        assert_eq!(test.database.len(), 5);
+        assert_eq!(test.queries, vec![5, 6, 7, 8]);
+        assert_eq!(list_sequences(root.path()).unwrap(), vec![0]);
     }
 }

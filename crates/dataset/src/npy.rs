@@ -24,9 +24,12 @@ pub fn heatmap_from_npy_bytes(bytes: &[u8], source: &Path) -> Result<Heatmap, Da
         DType::Plain(t) if t.type_char() == TypeChar::Float && t.size_field() == 4 => {
             npy.into_vec::<f32>().map_err(|e| bad(format!("float32 data: {e}")))?
         }
-        DType::Plain(t) if t.type_char() == TypeChar::Float && t.size_field() == 8 => {
-            npy.into_vec::<f64>().map_err(|e| bad(format!("float64 data: {e}")))?.into_iter().map(|v| v as f32).collect()
-        }
+        DType::Plain(t) if t.type_char() == TypeChar::Float && t.size_field() == 8 => npy
+            .into_vec::<f64>()
+            .map_err(|e| bad(format!("float64 data: {e}")))?
+            .into_iter()
+            .map(|v| v as f32)
+            .collect(),
         other => return Err(bad(format!("dtype {}; heatmaps are float32 or float64", other.descr()))),
     };
     if values.len() != rows * cols {
@@ -55,8 +58,10 @@ mod tests {
 
     /// A `.npy` file written by hand from the format spec (version 1.0).
     fn npy(descr: &str, fortran: bool, shape: &str, data: &[u8]) -> Vec<u8> {
-        let mut header =
-            format!("{{'descr': '{descr}', 'fortran_order': {}, 'shape': {shape}, }}", if fortran { "True" } else { "False" });
+        let mut header = format!(
+            "{{'descr': '{descr}', 'fortran_order': {}, 'shape': {shape}, }}",
+            if fortran { "True" } else { "False" }
+        );
         while (10 + header.len() + 1) % 64 != 0 {
             header.push(' ');
         }
@@ -90,7 +95,10 @@ mod tests {
         let p = Path::new("bad.npy");
         let msg = |b: &[u8]| heatmap_from_npy_bytes(b, p).unwrap_err().to_string();
         assert!(msg(b"garbage").starts_with("bad.npy: not a readable .npy file"));
-        assert_eq!(msg(&npy("<i4", false, "(2, 3)", &[0; 24])), "bad.npy: dtype '<i4'; heatmaps are float32 or float64");
+        assert_eq!(
+            msg(&npy("<i4", false, "(2, 3)", &[0; 24])),
+            "bad.npy: dtype '<i4'; heatmaps are float32 or float64"
+        );
         assert!(msg(&npy("<f4", false, "(2, 3, 4)", &[0; 96])).contains("shape [2, 3, 4]"));
         let truncated = npy("<f4", false, "(2, 3)", &f32s(&[1., 2., 3.]));
         assert!(msg(&truncated).contains("float32 data"), "{}", msg(&truncated));

@@ -26,9 +26,8 @@ pub struct QueryOutcome {
 impl QueryOutcome {
     /// Outcome from the ranked match positions, the query position and the radius.
     pub fn from_ranking(query: [f64; 2], ranked: &[([f64; 2], f32)], radius_m: f64) -> Self {
-        let first_correct_rank = ranked
-            .iter()
-            .position(|(p, _)| ((p[0] - query[0]).powi(2) + (p[1] - query[1]).powi(2)).sqrt() <= radius_m);
+        let first_correct_rank =
+            ranked.iter().position(|(p, _)| ((p[0] - query[0]).powi(2) + (p[1] - query[1]).powi(2)).sqrt() <= radius_m);
         QueryOutcome {
             first_correct_rank,
             top1_distance: ranked.first().map_or(f32::INFINITY, |m| m.1),
@@ -139,7 +138,11 @@ fn average_precision(curve: &[PrPoint]) -> f64 {
     pts.windows(2).map(|w| w[0].precision * (w[1].recall - w[0].recall)).sum()
 }
 
-fn bins(outcomes: &[QueryOutcome], edges: &[(f64, f64)], value: impl Fn(&QueryOutcome) -> Option<f64>) -> Vec<OffsetBin> {
+fn bins(
+    outcomes: &[QueryOutcome],
+    edges: &[(f64, f64)],
+    value: impl Fn(&QueryOutcome) -> Option<f64>,
+) -> Vec<OffsetBin> {
     edges
         .iter()
         .map(|&(low, high)| {
@@ -211,7 +214,9 @@ mod tests {
     #[test]
     fn offsets_fall_in_the_papers_bins() {
         let mut outs = vec![];
-        for (rot, lat, ok) in [(2.0, 0.2, true), (7.0, 0.7, false), (-15.0, 1.5, true), (40.0, 3.0, true), (55.0, 4.0, true)] {
+        for (rot, lat, ok) in
+            [(2.0, 0.2, true), (7.0, 0.7, false), (-15.0, 1.5, true), (40.0, 3.0, true), (55.0, 4.0, true)]
+        {
             let mut q = o(if ok { Some(0) } else { None }, 0.1);
             q.rotation_deg = Some(rot);
             q.lateral_m = Some(lat);

@@ -52,7 +52,9 @@ fn main() {
             let data = descriptors(n, dim, 1);
             let mut exact = MapIndex::new(dim).expect("map");
             for (i, d) in data.chunks(dim).enumerate().take(learn) {
-                exact.add(d, Place { x: i as f64, y: 0.0, yaw_deg: 0.0, frame: i as u32, sequence: "s".into() }).expect("add");
+                exact
+                    .add(d, Place { x: i as f64, y: 0.0, yaw_deg: 0.0, frame: i as u32, sequence: "s".into() })
+                    .expect("add");
             }
             let t = Instant::now();
             let mut compact = exact.compact(CompactParams::default()).expect("compact");
@@ -65,10 +67,7 @@ fn main() {
             let queries = descriptors(50, dim, 2);
             for (name, map) in [("exact", &exact), ("compact", &compact)] {
                 let (median, lo, hi) = time_queries(map, &queries, dim);
-                println!(
-                    "| {dim} | {n} | {name} | {} | {median:.3} | {lo:.3}–{hi:.3} |",
-                    map.bytes_per_entry()
-                );
+                println!("| {dim} | {n} | {name} | {} | {median:.3} | {lo:.3}–{hi:.3} |", map.bytes_per_entry());
             }
             eprintln!("(learning the compact basis on {learn} × {dim}: {learn_s:.1} s)");
         }

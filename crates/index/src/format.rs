@@ -162,8 +162,10 @@ impl MapIndex {
             let (x, y, yaw_deg) = (p.f64()?, p.f64()?, p.f64()?);
             let frame = p.u32()?;
             let id = p.u32()? as usize;
-            let sequence =
-                names.get(id).cloned().ok_or_else(|| err(format!("entry {i} names sequence {id} of {}", names.len())))?;
+            let sequence = names
+                .get(id)
+                .cloned()
+                .ok_or_else(|| err(format!("entry {i} names sequence {id} of {}", names.len())))?;
             if !(x.is_finite() && y.is_finite() && yaw_deg.is_finite()) {
                 return Err(err(format!("entry {i} has a non-finite pose")));
             }

@@ -78,7 +78,11 @@ impl TopK {
 
     /// Matches nearest first, with Euclidean distances.
     pub fn into_sorted(self) -> Vec<Match> {
-        self.heap.into_sorted_vec().into_iter().map(|Scored(d2, entry)| Match { entry, distance: d2.max(0.0).sqrt() }).collect()
+        self.heap
+            .into_sorted_vec()
+            .into_iter()
+            .map(|Scored(d2, entry)| Match { entry, distance: d2.max(0.0).sqrt() })
+            .collect()
     }
 }
 

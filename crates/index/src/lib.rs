@@ -83,9 +83,11 @@ pub(crate) struct Compact {
 impl Compact {
     fn encode(&self, x: &[f32], codes: &mut Vec<u8>) -> f32 {
         let (y, residual) = self.pca.project_with_residual(x);
-        codes.extend(y.iter().zip(self.low.iter().zip(&self.step)).map(|(&v, (&lo, &st))| {
-            if st > 0.0 { ((v - lo) / st).round().clamp(0.0, 255.0) as u8 } else { 0 }
-        }));
+        codes.extend(
+            y.iter()
+                .zip(self.low.iter().zip(&self.step))
+                .map(|(&v, (&lo, &st))| if st > 0.0 { ((v - lo) / st).round().clamp(0.0, 255.0) as u8 } else { 0 }),
+        );
         residual
     }
 }
@@ -174,7 +176,10 @@ impl MapIndex {
     pub fn add(&mut self, descriptor: &[f32], place: Place) -> Result<usize, IndexError> {
         check_descriptor(self.dim, descriptor)?;
         if !(place.x.is_finite() && place.y.is_finite() && place.yaw_deg.is_finite()) {
-            return Err(IndexError::Parameter(format!("pose ({}, {}, {}) is not finite", place.x, place.y, place.yaw_deg)));
+            return Err(IndexError::Parameter(format!(
+                "pose ({}, {}, {}) is not finite",
+                place.x, place.y, place.yaw_deg
+            )));
         }
         match &mut self.store {
             Store::Exact { vectors, norms } => {
@@ -237,13 +242,21 @@ impl MapIndex {
     }
 
     /// The `k` nearest entries among those recorded within `radius_m` of `(x, y)` (a pose prior).
-    pub fn search_near(&self, query: &[f32], k: usize, x: f64, y: f64, radius_m: f64) -> Result<Vec<Match>, IndexError> {
+    pub fn search_near(
+        &self,
+        query: &[f32],
+        k: usize,
+        x: f64,
+        y: f64,
+        radius_m: f64,
+    ) -> Result<Vec<Match>, IndexError> {
         if !(radius_m >= 0.0 && x.is_finite() && y.is_finite()) {
             return Err(IndexError::Parameter(format!("prior ({x}, {y}) radius {radius_m}")));
         }
         let r2 = radius_m * radius_m;
-        let allowed: Vec<usize> =
-            (0..self.len()).filter(|&i| (self.places[i].x - x).powi(2) + (self.places[i].y - y).powi(2) <= r2).collect();
+        let allowed: Vec<usize> = (0..self.len())
+            .filter(|&i| (self.places[i].x - x).powi(2) + (self.places[i].y - y).powi(2) <= r2)
+            .collect();
         Ok(self.search_filtered(query, 1, k, Some(&allowed))?.pop().unwrap_or_default())
     }
 

@@ -10,7 +10,13 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
 fn place(i: usize) -> Place {
-    Place { x: i as f64 * 0.5, y: (i % 7) as f64, yaw_deg: (i * 3 % 360) as f64, frame: i as u32, sequence: format!("sequence{}", i % 3) }
+    Place {
+        x: i as f64 * 0.5,
+        y: (i % 7) as f64,
+        yaw_deg: (i * 3 % 360) as f64,
+        frame: i as u32,
+        sequence: format!("sequence{}", i % 3),
+    }
 }
 
 fn normalise(v: &mut [f32]) {
@@ -145,7 +151,10 @@ fn bad_descriptors_are_refused() {
         map.add(&[1.0, 2.0], place(0)).unwrap_err(),
         IndexError::Descriptor("2 values; this map holds 4-d descriptors".into())
     );
-    assert_eq!(map.add(&[1.0, f32::NAN, 0.0, 0.0], place(0)).unwrap_err(), IndexError::Descriptor("value 1 is NaN".into()));
+    assert_eq!(
+        map.add(&[1.0, f32::NAN, 0.0, 0.0], place(0)).unwrap_err(),
+        IndexError::Descriptor("value 1 is NaN".into())
+    );
     map.add(&[1.0, 0.0, 0.0, 0.0], place(0)).unwrap();
     assert!(map.search(&[1.0, 0.0, f32::INFINITY, 0.0], 1).is_err());
     assert!(map.compact(CompactParams::default()).is_err()); // one entry

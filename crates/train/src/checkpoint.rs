@@ -63,7 +63,15 @@ impl TrainState {
             .iter()
             .map(|w| ConvWeights { weight: vec![0.0; w.weight.len()], bias: vec![0.0; w.bias.len()] })
             .collect();
-        TrainState { config, epochs_done: 0, weights, momentum, best: None, history: Vec::new(), hard_negatives: vec![] }
+        TrainState {
+            config,
+            epochs_done: 0,
+            weights,
+            momentum,
+            best: None,
+            history: Vec::new(),
+            hard_negatives: vec![],
+        }
     }
 
     /// The weights to ship: the best epoch's, else the current ones.
@@ -121,11 +129,11 @@ impl TrainState {
         let mut len8 = [0u8; 8];
         len8.copy_from_slice(&body[12..20]);
         let json_len = usize::try_from(u64::from_le_bytes(len8)).map_err(|_| bad("header length too large".into()))?;
-        let json_end = 20usize.checked_add(json_len).filter(|&e| e <= body.len()).ok_or_else(|| {
-            bad(format!("header of {json_len} bytes does not fit in {} bytes", body.len()))
-        })?;
-        let header: Header =
-            serde_json::from_slice(&body[20..json_end]).map_err(|e| bad(format!("header: {e}")))?;
+        let json_end = 20usize
+            .checked_add(json_len)
+            .filter(|&e| e <= body.len())
+            .ok_or_else(|| bad(format!("header of {json_len} bytes does not fit in {} bytes", body.len())))?;
+        let header: Header = serde_json::from_slice(&body[20..json_end]).map_err(|e| bad(format!("header: {e}")))?;
         let arch = Architecture::from(&header.config.arch);
         let shapes: Vec<(usize, usize)> =
             (0..arch.channels.len()).map(|k| (arch.channels[k] * arch.in_channels(k) * 9, arch.channels[k])).collect();
@@ -133,11 +141,7 @@ impl TrainState {
         let sets = if header.best_epoch.is_some() { 3 } else { 2 };
         let data = &body[json_end..];
         if data.len() != sets * per_set * 4 {
-            return Err(bad(format!(
-                "{} bytes of weights; the architecture needs {}",
-                data.len(),
-                sets * per_set * 4
-            )));
+            return Err(bad(format!("{} bytes of weights; the architecture needs {}", data.len(), sets * per_set * 4)));
         }
         let mut floats = data.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]));
         let mut read_set = || -> Vec<ConvWeights> {

@@ -23,7 +23,13 @@ pub struct MiningConfig {
 
 impl Default for MiningConfig {
     fn default() -> Self {
-        MiningConfig { positive_radius_m: 3.0, negative_radius_m: 18.0, candidates: 1000, negatives: 10, margin: 0.05f32.sqrt() }
+        MiningConfig {
+            positive_radius_m: 3.0,
+            negative_radius_m: 18.0,
+            candidates: 1000,
+            negatives: 10,
+            margin: 0.05f32.sqrt(),
+        }
     }
 }
 

@@ -106,7 +106,8 @@ pub fn embed(
             }
             flat.extend_from_slice(x);
         }
-        let x = Tensor::<4>::from_data(TensorData::new(flat, [chunk.len(), 1, arch.angle_bins, arch.range_bins]), device);
+        let x =
+            Tensor::<4>::from_data(TensorData::new(flat, [chunk.len(), 1, arch.angle_bins, arch.range_bins]), device);
         out.extend(to_vec(forward(arch, &blocks, x).into_data())?);
     }
     Ok(out)

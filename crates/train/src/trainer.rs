@@ -133,9 +133,11 @@ pub struct TrainingSet {
 impl TrainingSet {
     fn check(&self, arch: &Architecture) -> Result<(), TrainError> {
         let per = arch.angle_bins * arch.range_bins;
-        for (name, f) in
-            [("database", &self.database), ("train queries", &self.train_queries), ("validation", &self.validation_queries)]
-        {
+        for (name, f) in [
+            ("database", &self.database),
+            ("train queries", &self.train_queries),
+            ("validation", &self.validation_queries),
+        ] {
             if f.is_empty() {
                 return Err(TrainError::Data(format!("no {name} frames")));
             }

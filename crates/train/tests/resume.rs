@@ -33,7 +33,11 @@ fn frames(n: usize, offset: f64, seed: u64) -> Frames {
 }
 
 fn data() -> TrainingSet {
-    TrainingSet { database: frames(60, 0.0, 1), train_queries: frames(60, 0.3, 2), validation_queries: frames(60, 0.6, 3) }
+    TrainingSet {
+        database: frames(60, 0.0, 1),
+        train_queries: frames(60, 0.3, 2),
+        validation_queries: frames(60, 0.6, 3),
+    }
 }
 
 fn config() -> TrainConfig {
@@ -50,7 +54,8 @@ fn same(a: &TrainState, b: &TrainState) {
     assert_eq!(a.momentum, b.momentum);
     assert_eq!(a.hard_negatives, b.hard_negatives);
     assert_eq!(a.best.as_ref().map(|x| x.epoch), b.best.as_ref().map(|x| x.epoch));
-    let key = |s: &TrainState| s.history.iter().map(|r| (r.loss, r.triplets, r.validation_recall_at_1)).collect::<Vec<_>>();
+    let key =
+        |s: &TrainState| s.history.iter().map(|r| (r.loss, r.triplets, r.validation_recall_at_1)).collect::<Vec<_>>();
     assert_eq!(key(a), key(b));
 }
 

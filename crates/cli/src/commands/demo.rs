@@ -89,7 +89,10 @@ pub fn run(args: DemoArgs) -> Result<()> {
     }
     let pipeline_s = t1.elapsed().as_secs_f64();
     eprintln!("3/3 results");
-    let md = markdown(&results, &format!("mmplace demo: mini benchmark (seed {DEMO_SEED}), {model_name}, {:?} index", args.index));
+    let md = markdown(
+        &results,
+        &format!("mmplace demo: mini benchmark (seed {DEMO_SEED}), {model_name}, {:?} index", args.index),
+    );
     println!("{md}");
     println!(
         "{frames} frames from IF capture to match in {pipeline_s:.1} s ({:.2} ms per frame on this machine, all cores); total {:.0} s",

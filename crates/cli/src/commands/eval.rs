@@ -104,7 +104,13 @@ pub fn evaluate_sequence(seq: &Sequence, encoder: &Encoder, args: &EvalArgs, out
     let mut map = MapIndex::new(dim)?;
     for (k, &i) in split.database.iter().enumerate() {
         let f = &seq.frames[i];
-        let place = Place { x: f.pose.x, y: f.pose.y, yaw_deg: f.pose.yaw_deg, frame: f.index as u32, sequence: seq.name.clone() };
+        let place = Place {
+            x: f.pose.x,
+            y: f.pose.y,
+            yaw_deg: f.pose.yaw_deg,
+            frame: f.index as u32,
+            sequence: seq.name.clone(),
+        };
         map.add(&db[k * dim..(k + 1) * dim], place)?;
     }
     if args.index == IndexKind::Compact {
@@ -119,10 +125,8 @@ pub fn evaluate_sequence(seq: &Sequence, encoder: &Encoder, args: &EvalArgs, out
     for (&i, matches) in split.queries.iter().zip(&results) {
         let f = &seq.frames[i];
         let q = [f.pose.x, f.pose.y];
-        let ranked: Vec<([f64; 2], f32)> = matches
-            .iter()
-            .filter_map(|m| map.place(m.entry).map(|p| ([p.x, p.y], m.distance)))
-            .collect();
+        let ranked: Vec<([f64; 2], f32)> =
+            matches.iter().filter_map(|m| map.place(m.entry).map(|p| ([p.x, p.y], m.distance))).collect();
         let mut o = QueryOutcome::from_ranking(q, &ranked, args.radius);
         if let Some(off) = &offsets {
             o.lateral_m = Some(off[i].0);
@@ -197,7 +201,9 @@ pub fn chosen_sequences(dataset: &Path, list: Option<&str>) -> Result<Vec<usize>
 
 /// The Markdown table of results.
 pub fn markdown(results: &[SequenceResult], title: &str) -> String {
-    let mut s = format!("### {title}\n\n| sequence | map | queries | R@1 | R@5 | R@10 | R@20 | max F1 | description |\n|---|---|---|---|---|---|---|---|---|\n");
+    let mut s = format!(
+        "### {title}\n\n| sequence | map | queries | R@1 | R@5 | R@10 | R@20 | max F1 | description |\n|---|---|---|---|---|---|---|---|---|\n"
+    );
     for r in results {
         let rec = |n: usize| r.report.recall.iter().find(|x| x.0 == n).map_or(0.0, |x| x.1 * 100.0);
         let _ = writeln!(
@@ -248,7 +254,10 @@ pub fn run(args: EvalArgs) -> Result<()> {
     for n in sequences {
         let seq = open_sequence(&args.dataset, n)?;
         if seq.unposed_heatmaps > 0 {
-            eprintln!("warning: {}: {} heatmaps have no odometry line and were skipped", seq.name, seq.unposed_heatmaps);
+            eprintln!(
+                "warning: {}: {} heatmaps have no odometry line and were skipped",
+                seq.name, seq.unposed_heatmaps
+            );
         }
         let r = evaluate_sequence(&seq, &encoder, &args, &args.out)?;
         eprintln!(

@@ -181,7 +181,10 @@ pub fn run_query(args: QueryArgs) -> Result<()> {
         .near
         .as_deref()
         .map(|s| -> Result<(f64, f64, f64)> {
-            let v: Vec<f64> = s.split(',').map(|x| x.trim().parse::<f64>()).collect::<Result<_, _>>()
+            let v: Vec<f64> = s
+                .split(',')
+                .map(|x| x.trim().parse::<f64>())
+                .collect::<Result<_, _>>()
                 .with_context(|| format!("--near `{s}`: expected X,Y,R"))?;
             if v.len() != 3 {
                 bail!("--near `{s}`: expected X,Y,R");
