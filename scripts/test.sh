@@ -28,17 +28,8 @@ bash scripts/check-deps.sh
 
 step "end to end: the demo on the mini benchmark with the shipped model"
 cargo build --release --locked -p mmplace-cli
-"$CARGO_TARGET_DIR/release/mmplace" demo --out "$CARGO_TARGET_DIR/demo-ci" > "$CARGO_TARGET_DIR/demo-ci.log"
-cat "$CARGO_TARGET_DIR/demo-ci.log"
-# The shipped model must beat chance by far on unseen worlds: recall@1 of at least 0.5 on average.
-python3 - "$CARGO_TARGET_DIR/demo-ci/demo.json" <<'PY'
-import json, sys
-doc = json.load(open(sys.argv[1]))
-r1 = [s["report"]["recall"][0][1] for s in doc["sequences"]]
-mean = sum(r1) / len(r1)
-print(f"demo: mean recall@1 over {len(r1)} sequences = {mean:.3f}")
-sys.exit(0 if mean >= 0.5 else 1)
-PY
+# The shipped model must beat chance by far on worlds it never saw: mean recall@1 of at least 0.5.
+"$CARGO_TARGET_DIR/release/mmplace" demo --out "$CARGO_TARGET_DIR/demo-ci" --min-mean-recall 0.5
 
 echo
 echo "all checks passed"

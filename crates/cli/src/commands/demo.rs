@@ -37,6 +37,9 @@ pub struct DemoArgs {
     /// Descriptor store.
     #[arg(long, value_enum, default_value_t = IndexKind::Exact)]
     index: IndexKind,
+    /// Fail (exit status 1) if the mean recall@1 over the sequences is below this (for CI).
+    #[arg(long)]
+    min_mean_recall: Option<f64>,
 }
 
 fn default_data() -> PathBuf {
@@ -103,5 +106,12 @@ pub fn run(args: DemoArgs) -> Result<()> {
     let doc = serde_json::json!({ "seed": DEMO_SEED, "model": model_name, "index": args.index, "sequences": results });
     write_bytes(&args.out.join("demo.json"), serde_json::to_string_pretty(&doc)?.as_bytes())?;
     println!("pictures (PR curves, trajectories) and demo.json in {}", args.out.display());
+    let mean = results.iter().map(|r| r.report.recall[0].1).sum::<f64>() / results.len().max(1) as f64;
+    println!("mean recall@1 over {} sequences: {mean:.3}", results.len());
+    if let Some(min) = args.min_mean_recall
+        && mean < min
+    {
+        anyhow::bail!("mean recall@1 {mean:.3} is below --min-mean-recall {min}");
+    }
     Ok(())
 }
