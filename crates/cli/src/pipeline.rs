@@ -31,9 +31,13 @@ pub fn bar(total: usize, prefix: impl Into<String>) -> ProgressBar {
     ProgressBar::new(total as u64).with_style(style).with_prefix(prefix.into())
 }
 
-/// Model inputs of `frames` (indices into `seq.frames`).
-pub fn model_inputs(seq: &Sequence, frames: &[usize], encoder: &Encoder, source: Source) -> Result<Vec<Vec<f32>>> {
-    let c = encoder.contract();
+/// Model inputs (`angle_bins × range_bins`) of `frames` (indices into `seq.frames`).
+pub fn model_inputs(
+    seq: &Sequence,
+    frames: &[usize],
+    (angle_bins, range_bins): (usize, usize),
+    source: Source,
+) -> Result<Vec<Vec<f32>>> {
     let pb = bar(frames.len(), format!("{} heatmaps", seq.name));
     let out = match source {
         Source::Heatmaps => frames
@@ -41,7 +45,7 @@ pub fn model_inputs(seq: &Sequence, frames: &[usize], encoder: &Encoder, source:
             .map(|&i| {
                 let path = &seq.frames[i].heatmap;
                 let h = read_heatmap(path)?;
-                let x = prepare_input(&h, c.angle_bins, c.range_bins).with_context(|| path.display().to_string())?;
+                let x = prepare_input(&h, angle_bins, range_bins).with_context(|| path.display().to_string())?;
                 pb.inc(1);
                 Ok(x)
             })
@@ -49,16 +53,7 @@ pub fn model_inputs(seq: &Sequence, frames: &[usize], encoder: &Encoder, source:
         Source::Captures => {
             let raw = seq.dir.join("raw_data");
             let numbers: Vec<usize> = frames.iter().map(|&i| seq.frames[i].index).collect();
-            let out = from_capture(
-                &raw.join("radar.cfg"),
-                &raw.join("adc_data.bin"),
-                &numbers,
-                c.angle_bins,
-                c.range_bins,
-                &pb,
-            )?;
-            pb.finish_and_clear();
-            out
+            from_capture(&raw.join("radar.cfg"), &raw.join("adc_data.bin"), &numbers, angle_bins, range_bins, &pb)?
         }
     };
     pb.finish_and_clear();
@@ -122,6 +117,12 @@ pub fn embed_all(encoder: &Encoder, inputs: &[Vec<f32>], what: &str) -> Result<V
         .collect::<Result<_>>()?;
     pb.finish_and_clear();
     Ok(parts.concat())
+}
+
+/// The input size an encoder takes.
+pub fn input_size(encoder: &Encoder) -> (usize, usize) {
+    let c = encoder.contract();
+    (c.angle_bins, c.range_bins)
 }
 
 /// Read an ONNX encoder.

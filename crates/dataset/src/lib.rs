@@ -301,8 +301,8 @@ pub fn parse_odometry(text: &str) -> Result<BTreeMap<usize, Pose>, String> {
     Ok(out)
 }
 
-/// The run of decimal digits at the end of `s`.
-fn trailing_number(s: &str) -> Option<usize> {
+/// The run of decimal digits at the end of `s` (how frames are numbered in file names).
+pub fn trailing_number(s: &str) -> Option<usize> {
     let digits = s.len() - s.trim_end_matches(|c: char| c.is_ascii_digit()).len();
     if digits == 0 { None } else { s[s.len() - digits..].parse().ok() }
 }

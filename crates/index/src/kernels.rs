@@ -7,9 +7,6 @@ use std::collections::BinaryHeap;
 use crate::Match;
 
 const LANES: usize = 8;
-/// Entries per block: a block of 6144-d descriptors (~1.5 MiB) stays in L2 while every query
-/// of the batch passes over it.
-const BLOCK: usize = 64;
 
 /// Σ a·b.
 #[inline]
@@ -86,8 +83,8 @@ impl TopK {
     }
 }
 
-/// Brute-force scan of `vectors` (row-major, `dim` each, with squared `norms`) for every query,
-/// block by block; only the entries in `allowed` when given.
+/// Brute-force scan of `vectors` (row-major, `dim` each, with squared `norms`): each entry is
+/// loaded once and scored against every query of the batch while it is in cache; only the entries in `allowed` when given.
 pub fn exact_scan(
     vectors: &[f32],
     norms: &[f32],
@@ -105,14 +102,7 @@ pub fn exact_scan(
     };
     match allowed {
         Some(list) => list.iter().for_each(|&i| score(i, tops)),
-        None => {
-            let n = norms.len();
-            for start in (0..n).step_by(BLOCK) {
-                for i in start..(start + BLOCK).min(n) {
-                    score(i, tops);
-                }
-            }
-        }
+        None => (0..norms.len()).for_each(|i| score(i, tops)),
     }
 }
 

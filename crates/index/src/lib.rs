@@ -1,7 +1,7 @@
 //! The place map: L2-normalised descriptors with their poses, searched by Euclidean distance.
 //!
 //! Two stores behind one API:
-//! - **exact**: f32 descriptors, brute force done well (norms kept, blocked dot products the
+//! - **exact**: f32 descriptors, brute force done well (norms kept, 8-lane dot products the
 //!   compiler vectorises, several queries per pass over the map);
 //! - **compact**: learned on the map's own descriptors — PCA to `dims` components, each stored
 //!   as an 8-bit code (per-component range), plus the squared norm of what PCA drops. The query

@@ -14,7 +14,7 @@ use mmplace_viz::{Scatter, Segments, Series, line_plot_png, top_down_png};
 use serde::Serialize;
 
 use crate::output::{write_bytes, write_npy_f32};
-use crate::pipeline::{Source, embed_all, load_encoder, model_inputs};
+use crate::pipeline::{Source, embed_all, input_size, load_encoder, model_inputs};
 
 /// Index stores.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize)]
@@ -83,10 +83,10 @@ pub fn evaluate_sequence(seq: &Sequence, encoder: &Encoder, args: &EvalArgs, out
     if split.database.is_empty() || split.queries.is_empty() {
         bail!("{}: {} map and {} query frames", seq.name, split.database.len(), split.queries.len());
     }
-    let db_inputs = model_inputs(seq, &split.database, encoder, args.source)?;
+    let db_inputs = model_inputs(seq, &split.database, input_size(encoder), args.source)?;
     let db = embed_all(encoder, &db_inputs, &format!("{} map", seq.name))?;
     drop(db_inputs);
-    let q_inputs = model_inputs(seq, &split.queries, encoder, args.source)?;
+    let q_inputs = model_inputs(seq, &split.queries, input_size(encoder), args.source)?;
     let queries = embed_all(encoder, &q_inputs, &format!("{} queries", seq.name))?;
     drop(q_inputs);
 

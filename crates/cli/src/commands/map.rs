@@ -1,12 +1,13 @@
 //! `mmplace index build` and `mmplace query`: a user's map from a capture (or heatmaps) with
 //! poses, and per-frame matches of another capture against it as JSON lines.
 
+use std::collections::HashSet;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, Subcommand};
-use mmplace_dataset::{parse_odometry, read_heatmap};
+use mmplace_dataset::{parse_odometry, read_heatmap, trailing_number};
 use mmplace_index::{CompactParams, MapIndex, Place};
 use mmplace_model::{Encoder, prepare_input};
 use rayon::prelude::*;
@@ -93,16 +94,13 @@ fn inputs(input: &FramesInput, encoder: &Encoder, numbers: &[usize]) -> Result<(
             Ok((nums, x))
         }
         (None, Some(dir)) => {
+            let wanted: HashSet<usize> = numbers.iter().copied().collect();
             let mut files: Vec<(usize, PathBuf)> = std::fs::read_dir(dir)
                 .with_context(|| format!("cannot read {}", dir.display()))?
                 .filter_map(|e| e.ok().map(|e| e.path()))
                 .filter(|p| p.extension().is_some_and(|x| x == "npy"))
-                .filter_map(|p| {
-                    let stem = p.file_stem()?.to_str()?.to_string();
-                    let digits = stem.len() - stem.trim_end_matches(|c: char| c.is_ascii_digit()).len();
-                    stem[stem.len() - digits..].parse().ok().map(|n| (n, p))
-                })
-                .filter(|(n, _)| numbers.is_empty() || numbers.contains(n))
+                .filter_map(|p| trailing_number(p.file_stem()?.to_str()?).map(|n| (n, p)))
+                .filter(|(n, _)| wanted.is_empty() || wanted.contains(n))
                 .collect();
             files.sort();
             if files.is_empty() {

@@ -4,13 +4,13 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
-use indicatif::{ProgressBar, ProgressStyle};
-use mmplace_dataset::{Sequence, open_sequence, read_heatmap};
+use indicatif::ProgressBar;
+use mmplace_dataset::{Sequence, open_sequence};
 use mmplace_model::onnx_writer::{Architecture, encoder_onnx};
 use mmplace_train::{Event, Frames, TrainConfig, TrainState, TrainingSet, run_epoch};
-use rayon::prelude::*;
 
 use crate::output::write_bytes;
+use crate::pipeline::{Source, bar, model_inputs};
 
 /// Encoder shapes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -78,28 +78,9 @@ pub struct TrainArgs {
     restart: bool,
 }
 
-fn bar(total: usize, prefix: String) -> ProgressBar {
-    let style = ProgressStyle::with_template("{prefix:>24} [{bar:30}] {pos}/{len} {msg} ({eta})")
-        .unwrap_or_else(|_| ProgressStyle::default_bar())
-        .progress_chars("=> ");
-    ProgressBar::new(total as u64).with_style(style).with_prefix(prefix)
-}
-
-/// Frames `indices` of `seq` as model inputs, loaded in parallel.
-pub fn load_frames(seq: &Sequence, indices: &[usize], arch: &Architecture, what: &str) -> Result<Frames> {
-    let pb = bar(indices.len(), format!("loading {what}"));
-    let inputs: Vec<Vec<f32>> = indices
-        .par_iter()
-        .map(|&i| {
-            let frame = &seq.frames[i];
-            let heatmap = read_heatmap(&frame.heatmap)?;
-            let input = mmplace_model::prepare_input(&heatmap, arch.angle_bins, arch.range_bins)
-                .with_context(|| format!("{}", frame.heatmap.display()))?;
-            pb.inc(1);
-            Ok(input)
-        })
-        .collect::<Result<_>>()?;
-    pb.finish_and_clear();
+/// Frames `indices` of `seq` as model inputs, with their positions.
+fn load_frames(seq: &Sequence, indices: &[usize], arch: &Architecture) -> Result<Frames> {
+    let inputs = model_inputs(seq, indices, (arch.angle_bins, arch.range_bins), Source::Heatmaps)?;
     let positions = indices.iter().map(|&i| [seq.frames[i].pose.x, seq.frames[i].pose.y]).collect();
     Ok(Frames { positions, inputs })
 }
@@ -158,9 +139,9 @@ pub fn run(args: TrainArgs) -> Result<()> {
         if args.frame_stride == 1 { "" } else { "s" }
     );
     let data = TrainingSet {
-        database: load_frames(&seq, &every(&split.database), &arch, "database")?,
-        train_queries: load_frames(&seq, &every(&split.queries), &arch, "training queries")?,
-        validation_queries: load_frames(&seq, &every(&split.validation), &arch, "validation queries")?,
+        database: load_frames(&seq, &every(&split.database), &arch)?,
+        train_queries: load_frames(&seq, &every(&split.queries), &arch)?,
+        validation_queries: load_frames(&seq, &every(&split.validation), &arch)?,
     };
 
     while state.epochs_done < state.config.epochs {
