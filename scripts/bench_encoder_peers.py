@@ -1,33 +1,77 @@
 #!/usr/bin/env python3
-"""onnxruntime (one thread, batch 1) on the ONNX files the Rust encoder benchmark wrote, for a
-side-by-side comparison with tract. Outside the Rust build and the tests.
+"""tract (through `mmplace bench encoder`) and onnxruntime side by side on the same ONNX files:
+batch 1, one thread, same input, same protocol (warm-up, then timed runs of about a second,
+median with min and max). The two runtimes alternate, round by round, so a noisy machine hits
+both alike. Outside the Rust build and the tests.
 
   pip install onnxruntime numpy
-  MMPLACE_BENCH_ONNX_DIR=/tmp/onnx cargo bench -p mmplace-model --bench encoder
-  python3 scripts/bench_encoder_peers.py /tmp/onnx
+  cargo build --release -p mmplace-cli
+  python3 scripts/bench_encoder_peers.py [--rounds 3] [--runs 5] [model.onnx ...]
+
+Without model files it times the two built-in architectures (random weights).
 """
-import pathlib, statistics, sys, time
+import argparse, json, os, pathlib, statistics, subprocess, sys, tempfile, time
 import numpy as np
 import onnxruntime as ort
 
-def main(directory):
-    for path in sorted(pathlib.Path(directory).glob("*.onnx")):
-        opts = ort.SessionOptions()
-        opts.intra_op_num_threads = 1
-        opts.inter_op_num_threads = 1
-        sess = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
-        shape = sess.get_inputs()[0].shape
-        x = (np.arange(int(np.prod(shape[1:]))) % 97 / 97.0).astype(np.float32).reshape([1] + list(shape[1:]))
-        for _ in range(5):
-            sess.run(None, {"heatmap": x})
-        runs = []
-        for _ in range(7):
-            n, t0 = 0, time.perf_counter()
-            while time.perf_counter() - t0 < 1.0:
-                sess.run(None, {"heatmap": x})
-                n += 1
-            runs.append((time.perf_counter() - t0) / n * 1e3)
-        print(f"onnxruntime {ort.__version__} {path.stem}: median {statistics.median(runs):.3f} ms (min {min(runs):.3f}, max {max(runs):.3f}) over 7 runs")
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+TARGET = pathlib.Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target"))
+MMPLACE = TARGET / "release" / "mmplace"
+
+
+def time_onnxruntime(path, runs, seconds):
+    opts = ort.SessionOptions()
+    opts.intra_op_num_threads = 1
+    opts.inter_op_num_threads = 1
+    sess = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
+    inp = sess.get_inputs()[0]
+    x = (np.arange(int(np.prod(inp.shape[1:]))) % 97 / 97.0).astype(np.float32).reshape([1] + list(inp.shape[1:]))
+    t0 = time.perf_counter()
+    while time.perf_counter() - t0 < seconds / 5:
+        sess.run(None, {inp.name: x})
+    out = []
+    for _ in range(runs):
+        n, t0 = 0, time.perf_counter()
+        while time.perf_counter() - t0 < seconds:
+            sess.run(None, {inp.name: x})
+            n += 1
+        out.append((time.perf_counter() - t0) / n * 1e3)
+    return statistics.median(out)
+
+
+def time_tract(path, runs, seconds):
+    cmd = [str(MMPLACE), "bench", "encoder", "--model", str(path), "--runs", str(runs), "--seconds", str(seconds), "--json"]
+    line = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout.strip().splitlines()[-1]
+    return json.loads(line)["median_ms"]
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("models", nargs="*")
+    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--runs", type=int, default=5)
+    ap.add_argument("--seconds", type=float, default=1.0)
+    args = ap.parse_args()
+    if not MMPLACE.exists():
+        sys.exit(f"{MMPLACE} not found: cargo build --release -p mmplace-cli first")
+    tmp = tempfile.mkdtemp(prefix="mmplace-bench-")
+    models = [pathlib.Path(m) for m in args.models]
+    if not models:
+        subprocess.run([str(MMPLACE), "bench", "encoder", "--write-onnx", tmp, "--runs", "1", "--seconds", "0.05"],
+                       check=True, capture_output=True)
+        models = sorted(pathlib.Path(tmp).glob("*.onnx"))
+    print(f"onnxruntime {ort.__version__}, tract via {MMPLACE.name}; batch 1, one thread; "
+          f"{args.rounds} alternating rounds × median of {args.runs} runs of {args.seconds} s")
+    for path in models:
+        tract, onnx = [], []
+        for _ in range(args.rounds):
+            tract.append(time_tract(path, args.runs, args.seconds))
+            onnx.append(time_onnxruntime(path, args.runs, args.seconds))
+        ratios = [t / o for t, o in zip(tract, onnx)]
+        print(f"{path.stem}: tract {statistics.median(tract):.3f} ms [{min(tract):.3f}–{max(tract):.3f}], "
+              f"onnxruntime {statistics.median(onnx):.3f} ms [{min(onnx):.3f}–{max(onnx):.3f}], "
+              f"tract/onnxruntime {statistics.median(ratios):.2f}× [{min(ratios):.2f}–{max(ratios):.2f}]")
+
 
 if __name__ == "__main__":
-    main(sys.argv[1] if len(sys.argv) > 1 else "/tmp/onnx")
+    main()

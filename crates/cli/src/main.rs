@@ -38,6 +38,9 @@ enum Command {
     Query(commands::map::QueryArgs),
     /// The whole pipeline on the simulated mini benchmark with the shipped model (no download).
     Demo(commands::demo::DemoArgs),
+    /// Timings: encoder inference per frame (batch 1, one thread).
+    #[command(subcommand)]
+    Bench(commands::bench::BenchCommand),
 }
 
 fn main() -> std::process::ExitCode {
@@ -52,6 +55,7 @@ fn main() -> std::process::ExitCode {
         Command::Index(commands::map::IndexCommand::Build(args)) => commands::map::run_build(args),
         Command::Query(args) => commands::map::run_query(args),
         Command::Demo(args) => commands::demo::run(args),
+        Command::Bench(command) => commands::bench::run(command),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

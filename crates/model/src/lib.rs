@@ -6,9 +6,12 @@
 //! - one output `[N, D]` float32, each row L2-normalised (checked on a probe input).
 //!
 //! A, R and D are read from the model, so a user's own export (PyTorch, burn, …) with that
-//! contract loads and runs unchanged. One optimised plan is built per model and reused.
+//! contract loads and runs unchanged. One optimised plan is built per model and reused: at
+//! batch 1 (a batch runs frame by frame), with ReLU → max-pool pairs replaced by the faster
+//! fused pool of [`pool`].
 
 pub mod onnx_writer;
+pub mod pool;
 
 use mmplace_core::heatmap::Heatmap;
 
@@ -48,7 +51,8 @@ pub struct Contract {
     pub range_bins: usize,
     /// Descriptor length D.
     pub descriptor_dim: usize,
-    /// Whether the model takes a whole batch in one run (symbolic N) or one heatmap at a time.
+    /// Whether the model declares a symbolic batch N (else N is 1). Either way the encoder runs
+    /// a batch frame by frame on one batch-1 plan.
     pub batched: bool,
 }
 
@@ -70,11 +74,22 @@ impl Encoder {
                 model.outputs.len()
             )));
         }
-        let typed = model.into_typed().map_err(|e| {
+        let typed = model.clone().into_typed().map_err(|e| {
             ModelError::Contract(format!("the input shape must be [N, 1, A, R] with A and R fixed ({e})"))
         })?;
         let contract = Self::check_facts(&typed)?;
-        let plan = typed.into_optimized().map_err(load_err)?.into_runnable().map_err(load_err)?;
+        // The plan runs one heatmap at a time: tract optimises a fixed shape much further than a
+        // symbolic batch (direct convolution, pre-resolved pooling geometry), and on CPU a batch
+        // of 8 is slower per frame than 8 runs at batch 1 (see examples/profile_encoder.rs).
+        let single = if contract.batched {
+            let fact = f32::fact([1, 1, contract.angle_bins, contract.range_bins]);
+            model.with_input_fact(0, fact.into()).map_err(load_err)?.into_typed().map_err(load_err)?
+        } else {
+            typed
+        };
+        let mut single = single.into_decluttered().map_err(load_err)?;
+        pool::fuse_relu_max_pools(&mut single).map_err(load_err)?;
+        let plan = single.into_optimized().map_err(load_err)?.into_runnable().map_err(load_err)?;
         let encoder = Encoder { plan, contract };
         encoder.check_normalised()?;
         Ok(encoder)
@@ -132,6 +147,12 @@ impl Encoder {
         self.contract
     }
 
+    /// The operators of the optimised plan, in evaluation order (what tract will run).
+    pub fn plan_ops(&self) -> Vec<String> {
+        let model = self.plan.model();
+        model.eval_order().unwrap_or_default().into_iter().map(|id| model.node(id).op().name().to_string()).collect()
+    }
+
     /// Descriptor of one heatmap (`A·R` values, row-major `[angle, range]`, max-normalised).
     pub fn embed(&self, heatmap: &[f32]) -> Result<Vec<f32>, ModelError> {
         self.embed_batch(heatmap, 1)
@@ -159,16 +180,14 @@ impl Encoder {
             )));
         }
         let mut out = Vec::with_capacity(n * c.descriptor_dim);
-        let step = if c.batched { n.max(1) } else { 1 };
-        for chunk in heatmaps.chunks(step * per) {
-            let m = chunk.len() / per;
-            let input = Tensor::from_shape(&[m, 1, c.angle_bins, c.range_bins], chunk)
+        for heatmap in heatmaps.chunks_exact(per) {
+            let input = Tensor::from_shape(&[1, 1, c.angle_bins, c.range_bins], heatmap)
                 .map_err(|e| ModelError::Input(format!("{e:#}")))?;
             let result = self.plan.run(tvec!(input.into())).map_err(|e| ModelError::Run(format!("{e:#}")))?;
             let view = result[0].to_plain_array_view::<f32>().map_err(|e| ModelError::Run(format!("{e:#}")))?;
-            if view.shape() != [m, c.descriptor_dim] {
+            if view.shape() != [1, c.descriptor_dim] {
                 return Err(ModelError::Run(format!(
-                    "output shape {:?}, expected [{m}, {}]",
+                    "output shape {:?}, expected [1, {}]",
                     view.shape(),
                     c.descriptor_dim
                 )));
