@@ -10,7 +10,7 @@ both alike. Outside the Rust build and the tests.
 
 Without model files it times the two built-in architectures (random weights).
 """
-import argparse, json, os, pathlib, statistics, subprocess, sys, tempfile, time
+import argparse, json, os, pathlib, shutil, statistics, subprocess, sys, tempfile, time
 import numpy as np
 import onnxruntime as ort
 
@@ -55,6 +55,13 @@ def main():
     if not MMPLACE.exists():
         sys.exit(f"{MMPLACE} not found: cargo build --release -p mmplace-cli first")
     tmp = tempfile.mkdtemp(prefix="mmplace-bench-")
+    try:
+        run(args, tmp)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def run(args, tmp):
     models = [pathlib.Path(m) for m in args.models]
     if not models:
         subprocess.run([str(MMPLACE), "bench", "encoder", "--write-onnx", tmp, "--runs", "1", "--seconds", "0.05"],

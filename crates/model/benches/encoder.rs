@@ -1,6 +1,6 @@
 //! Encoder inference, batch 1, one thread: the paper's architecture (64 × 768 → 6144) and the
 //! CPU-sized default (32 × 512 → 512), random weights (speed does not depend on their values).
-//! `scripts/bench_encoder_peers.py` times onnxruntime on the same ONNX files for comparison.
+//! For onnxruntime on the same files, side by side: `scripts/bench_encoder_peers.py`.
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use mmplace_model::Encoder;
@@ -12,10 +12,6 @@ fn bench(c: &mut Criterion) {
     group.sample_size(20);
     for (name, arch) in [("default_32x512", Architecture::default_cpu()), ("paper_64x768", Architecture::paper())] {
         let bytes = encoder_onnx(&arch, &random_weights(&arch, 1)).expect("model");
-        if let Ok(dir) = std::env::var("MMPLACE_BENCH_ONNX_DIR") {
-            // Keep the exact files the peer benchmark runs.
-            std::fs::write(std::path::Path::new(&dir).join(format!("{name}.onnx")), &bytes).expect("write model");
-        }
         let encoder = Encoder::from_onnx_bytes(&bytes).expect("load");
         let x: Vec<f32> = (0..arch.angle_bins * arch.range_bins).map(|i| (i % 97) as f32 / 97.0).collect();
         group.bench_function(name, |b| b.iter(|| encoder.embed(black_box(&x)).expect("run")));

@@ -7,8 +7,8 @@
 //!
 //! A, R and D are read from the model, so a user's own export (PyTorch, burn, …) with that
 //! contract loads and runs unchanged. One optimised plan is built per model and reused: at
-//! batch 1 (a batch runs frame by frame), with ReLU → max-pool pairs replaced by the faster
-//! fused pool of [`pool`].
+//! batch 1 (a batch runs frame by frame), with its max-pools (and the ReLUs before them)
+//! replaced by the faster fused pool of [`pool`].
 
 pub mod onnx_writer;
 pub mod pool;
@@ -87,8 +87,11 @@ impl Encoder {
         } else {
             typed
         };
-        let mut single = single.into_decluttered().map_err(load_err)?;
-        pool::fuse_relu_max_pools(&mut single).map_err(load_err)?;
+        let decluttered = single.into_decluttered().map_err(load_err)?;
+        // The pool rewrite is a speed-up only: should it fail on some unusual graph, run the
+        // model as tract planned it.
+        let mut rewritten = decluttered.clone();
+        let single = if pool::fuse_relu_max_pools(&mut rewritten).is_ok() { rewritten } else { decluttered };
         let plan = single.into_optimized().map_err(load_err)?.into_runnable().map_err(load_err)?;
         let encoder = Encoder { plan, contract };
         encoder.check_normalised()?;
@@ -113,6 +116,9 @@ impl Encoder {
         let (Some(angle_bins), Some(range_bins)) = (fixed(&dims[2]), fixed(&dims[3])) else {
             return bad(format!("input shape {:?}: A and R must be fixed numbers", input.shape));
         };
+        if angle_bins == 0 || range_bins == 0 {
+            return bad(format!("input shape {:?}: A and R must be positive", input.shape));
+        }
         let batched = match fixed(&dims[0]) {
             None => true,
             Some(1) => false,

@@ -1,11 +1,13 @@
 //! A faster max-pool for the encoder's pattern: ReLU → MaxPool with kernel = stride, no padding.
 //!
-//! tract's generic `MaxPool` walks a patch geometry per output cell, and its ReLU is a separate
-//! full pass over the conv output; together they cost several times what the data movement
-//! needs (measured with `examples/profile_encoder.rs`). Pooling before clamping is exact —
-//! max over a block of max(x, c) is max(max over the block of x, c) — so the ReLU folds into the
-//! pool's starting value and the pool itself is a row-wise vertical max followed by a
-//! horizontal max over each block: two streaming passes the compiler vectorises.
+//! In tract's plan the ReLU is a separate pass over the whole conv output and the max-pool a
+//! general strided-window op; per frame the two cost several times the pool's data movement
+//! (`examples/profile_encoder.rs`, batch 1: 0.39 of 1.63 ms on the default encoder, 6.9 of
+//! 50 ms on the paper's; this op takes 0.10 and 2.4 ms). Pooling before clamping is exact —
+//! the max over a block of max(x, c) is max(c, max over the block of x) — so the ReLU folds into
+//! the pool's starting value, and the pool itself is a vertical max over the block's rows
+//! followed by a max within each block: two streaming passes the compiler vectorises. Like
+//! tract's pool, a NaN never wins a comparison.
 //!
 //! [`fuse_relu_max_pools`] rewrites a decluttered tract model in place; any pool that does not
 //! fit the pattern is left to tract.
@@ -50,7 +52,8 @@ impl EvalOp for BlockMaxPool {
         ensure!(shape.len() == 4, "BlockMaxPool wants NCHW input, got shape {shape:?}");
         let (n, c, h, w) = (shape[0], shape[1], shape[2], shape[3]);
         let values = input.try_as_plain_ram()?.as_slice::<f32>()?;
-        let out = block_max_pool(values, n * c, h, w, self.kernel, self.floor);
+        let out = block_max_pool(values, h, w, self.kernel, self.floor)
+            .with_context(|| format!("BlockMaxPool: {} values for shape {shape:?}", values.len()))?;
         let (oh, ow) = (h / self.kernel.0, w / self.kernel.1);
         Ok(tvec!(Tensor::from_shape(&[n, c, oh, ow], &out)?.into_tvalue()))
     }
@@ -69,33 +72,38 @@ impl TypedOp for BlockMaxPool {
     as_op!();
 }
 
-/// The pool itself over `planes` planes of `h × w` values: output `planes × ⌊h/kh⌋ × ⌊w/kw⌋`.
-/// Trailing rows and columns that do not fill a block are dropped, as ONNX's floor mode does.
-pub fn block_max_pool(
-    input: &[f32],
-    planes: usize,
-    h: usize,
-    w: usize,
-    kernel: (usize, usize),
-    floor: f32,
-) -> Vec<f32> {
+/// The pool itself over planes of `h × w` values laid end to end: output `⌊h/kh⌋ × ⌊w/kw⌋` per
+/// plane. Trailing rows and columns that do not fill a block are dropped, as ONNX's floor mode
+/// does. `None` when `input` is not a whole number of planes or a kernel side is 0.
+pub fn block_max_pool(input: &[f32], h: usize, w: usize, kernel: (usize, usize), floor: f32) -> Option<Vec<f32>> {
     let (kh, kw) = kernel;
+    if kh == 0 || kw == 0 {
+        return None;
+    }
+    let plane_len = h * w;
+    if plane_len == 0 {
+        return input.is_empty().then(Vec::new);
+    }
+    if !input.len().is_multiple_of(plane_len) {
+        return None;
+    }
     let (oh, ow) = (h / kh, w / kw);
     let used = ow * kw;
-    let mut out = Vec::with_capacity(planes * oh * ow);
+    let mut out = Vec::with_capacity(input.len() / plane_len * oh * ow);
     let mut rows = vec![0f32; used];
-    for plane in input.chunks_exact(h * w).take(planes) {
+    for plane in input.chunks_exact(plane_len) {
         for i in 0..oh {
-            // Vertical max of the block's rows (contiguous, vectorised)…
-            rows.copy_from_slice(&plane[i * kh * w..][..used]);
-            for r in 1..kh {
+            // Vertical max of the block's rows (contiguous, vectorised), starting from the floor
+            // so that a NaN in the first row cannot shadow the rows below it…
+            rows.fill(floor);
+            for r in 0..kh {
                 let next = &plane[(i * kh + r) * w..][..used];
                 for (a, &b) in rows.iter_mut().zip(next) {
                     *a = if b > *a { b } else { *a };
                 }
             }
-            // …then the horizontal max within each block; fixed block widths let the compiler
-            // unroll and vectorise it.
+            // …then the max within each block; fixed block widths let the compiler unroll and
+            // vectorise it.
             match kw {
                 2 => out.extend(rows.as_chunks::<2>().0.iter().map(|b| block_max(b, floor))),
                 4 => out.extend(rows.as_chunks::<4>().0.iter().map(|b| block_max(b, floor))),
@@ -103,7 +111,7 @@ pub fn block_max_pool(
             }
         }
     }
-    out
+    Some(out)
 }
 
 #[inline(always)]
@@ -111,32 +119,42 @@ fn block_max(block: &[f32], floor: f32) -> f32 {
     block.iter().fold(floor, |m, &v| if v > m { v } else { m })
 }
 
-/// Replace every ReLU → MaxPool (and lone MaxPool) of the encoder's pattern with
-/// [`BlockMaxPool`]. Returns how many pools were replaced.
-pub fn fuse_relu_max_pools(model: &mut TypedModel) -> TractResult<usize> {
-    let mut replaced = 0;
+/// What [`fuse_relu_max_pools`] changed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Rewrite {
+    /// tract max-pools replaced by [`BlockMaxPool`].
+    pub pools: usize,
+    /// ReLUs folded into those pools (a ReLU that feeds anything else stays).
+    pub relus_folded: usize,
+}
+
+/// Replace every MaxPool of the encoder's pattern with [`BlockMaxPool`], folding in the ReLU
+/// that feeds it when nothing else reads that ReLU.
+pub fn fuse_relu_max_pools(model: &mut TypedModel) -> TractResult<Rewrite> {
+    let mut done = Rewrite::default();
+    // Patches only append nodes (replaced ones become unreachable), so these ids stay valid.
     for id in model.eval_order()? {
         let node = model.node(id);
         let Some(pool) = node.op_as::<MaxPool>() else { continue };
         let Some(kernel) = block_kernel(model, node, pool)? else { continue };
-        // A ReLU feeding only this pool folds into the pool's floor.
         let mut source = node.inputs[0];
         let mut floor = f32::NEG_INFINITY;
         if let Some(threshold) = relu_threshold(model, source)? {
             floor = threshold;
             source = model.node(source.node).inputs[0];
+            done.relus_folded += 1;
         }
         let mut patch = TypedModelPatch::default();
         let wire = patch.tap_model(model, source)?;
         let out = patch.wire_node(&node.name, BlockMaxPool { kernel, floor }, &[wire])?[0];
         patch.shunt_outside(model, id.into(), out)?;
         patch.apply(model)?;
-        replaced += 1;
+        done.pools += 1;
     }
-    if replaced > 0 {
-        *model = model.clone().into_compact()?;
+    if done.pools > 0 {
+        *model = std::mem::take(model).into_compact()?;
     }
-    Ok(replaced)
+    Ok(done)
 }
 
 /// The kernel of a pool this module handles: 2-D NCHW f32, kernel = stride, no padding, no
@@ -148,6 +166,7 @@ fn block_kernel(model: &TypedModel, node: &TypedNode, pool: &MaxPool) -> TractRe
     let fits = pool.with_index_outputs.is_none()
         && spec.data_format == DataFormat::NCHW
         && kernel.len() == 2
+        && kernel.iter().all(|&k| k > 0)
         && spec.strides.as_deref() == Some(kernel)
         && spec.dilations.as_ref().is_none_or(|d| d.iter().all(|&x| x == 1))
         && matches!(spec.padding, PaddingSpec::Valid)
@@ -171,5 +190,6 @@ fn relu_threshold(model: &TypedModel, outlet: OutletId) -> TractResult<Option<f3
     if konst.len() != 1 || konst.datum_type() != f32::datum_type() || fa.shape != node.outputs[0].fact.shape {
         return Ok(None);
     }
-    Ok(Some(konst.cast_to_scalar::<f32>()?))
+    let threshold = konst.cast_to_scalar::<f32>()?;
+    Ok((!threshold.is_nan()).then_some(threshold))
 }

@@ -26,7 +26,7 @@ pub struct EncoderBenchArgs {
     #[arg(long = "model")]
     models: Vec<PathBuf>,
     /// Write the built-in architectures' ONNX files here (to time them elsewhere too).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "models")]
     write_onnx: Option<PathBuf>,
     /// Timed runs; the median, minimum and maximum are reported.
     #[arg(long, default_value_t = 7)]
@@ -47,7 +47,12 @@ pub fn run(command: BenchCommand) -> Result<()> {
 }
 
 fn run_encoder(args: EncoderBenchArgs) -> Result<()> {
-    anyhow::ensure!(args.runs > 0 && args.seconds > 0.0, "--runs and --seconds must be positive");
+    anyhow::ensure!(args.runs > 0, "--runs must be at least 1");
+    anyhow::ensure!(
+        args.seconds > 0.0 && args.seconds <= 600.0,
+        "--seconds must be above 0 and at most 600, not {}",
+        args.seconds
+    );
     let mut models: Vec<(String, Vec<u8>)> = Vec::new();
     if args.models.is_empty() {
         for (name, arch) in [("default_32x512", Architecture::default_cpu()), ("paper_64x768", Architecture::paper())] {
@@ -74,10 +79,14 @@ fn run_encoder(args: EncoderBenchArgs) -> Result<()> {
         }
         let mut runs = Vec::with_capacity(args.runs);
         for _ in 0..args.runs {
+            // At least one inference per run, however short the run.
             let (start, mut n) = (Instant::now(), 0u32);
-            while start.elapsed().as_secs_f64() < args.seconds {
+            loop {
                 std::hint::black_box(encoder.embed(std::hint::black_box(&x))?);
                 n += 1;
+                if start.elapsed().as_secs_f64() >= args.seconds {
+                    break;
+                }
             }
             runs.push(start.elapsed().as_secs_f64() * 1e3 / f64::from(n));
         }
