@@ -2,8 +2,8 @@
 //!
 //! In tract's plan the ReLU is a separate pass over the whole conv output and the max-pool a
 //! general strided-window op; per frame the two cost several times the pool's data movement
-//! (`examples/profile_encoder.rs`, batch 1: 0.39 of 1.63 ms on the default encoder, 6.9 of
-//! 50 ms on the paper's; this op takes 0.10 and 2.4 ms). Pooling before clamping is exact —
+//! (`examples/profile_encoder.rs`, batch 1: 0.41 of 1.60 ms on the default encoder, 6.7 of
+//! 48 ms on the paper's; this op takes about 0.1 and 2.3 ms). Pooling before clamping is exact —
 //! the max over a block of max(x, c) is max(c, max over the block of x) — so the ReLU folds into
 //! the pool's starting value, and the pool itself is a vertical max over the block's rows
 //! followed by a max within each block: two streaming passes the compiler vectorises. Like
@@ -95,8 +95,11 @@ pub fn block_max_pool(input: &[f32], h: usize, w: usize, kernel: (usize, usize),
         for i in 0..oh {
             // Vertical max of the block's rows (contiguous, vectorised), starting from the floor
             // so that a NaN in the first row cannot shadow the rows below it…
-            rows.fill(floor);
-            for r in 0..kh {
+            let first = &plane[i * kh * w..][..used];
+            for (a, &b) in rows.iter_mut().zip(first) {
+                *a = if b > floor { b } else { floor };
+            }
+            for r in 1..kh {
                 let next = &plane[(i * kh + r) * w..][..used];
                 for (a, &b) in rows.iter_mut().zip(next) {
                     *a = if b > *a { b } else { *a };
