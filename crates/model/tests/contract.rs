@@ -160,3 +160,27 @@ fn bad_input_is_refused() {
     let e = encoder.embed(&x).unwrap_err().to_string();
     assert!(e.contains("value 70") && e.contains("not finite"), "{e}");
 }
+
+#[test]
+fn a_model_exported_with_batch_fixed_at_one_runs_batches_frame_by_frame() {
+    // What `torch.onnx.export` writes without dynamic axes: [1, 1, A, R] → [1, D].
+    let fixed_one = edited(|m| {
+        let g = m.graph.as_mut().unwrap();
+        for v in [&mut g.input[0], &mut g.output[0]] {
+            if let Some(pb::type_proto::Value::TensorType(t)) = v.r#type.as_mut().and_then(|t| t.value.as_mut()) {
+                t.shape.as_mut().unwrap().dim[0].value = Some(pb::tensor_shape_proto::dimension::Value::DimValue(1));
+            }
+        }
+    });
+    let fixed = Encoder::from_onnx_bytes(&fixed_one).unwrap();
+    assert!(!fixed.contract().batched);
+    let symbolic = Encoder::from_onnx_bytes(&edited(|_| {})).unwrap();
+    assert!(symbolic.contract().batched);
+    let batch: Vec<f32> = (0..3 * 8 * 32).map(|i| ((i * 53) % 97) as f32 / 97.0).collect();
+    let (a, b) = (fixed.embed_batch(&batch, 3).unwrap(), symbolic.embed_batch(&batch, 3).unwrap());
+    assert_eq!(a.len(), 3 * fixed.contract().descriptor_dim);
+    assert!(a.iter().zip(&b).all(|(x, y)| (x - y).abs() < 1e-6));
+    // Rows differ between frames, so a batch is not one frame repeated.
+    let d = fixed.contract().descriptor_dim;
+    assert!(a[..d].iter().zip(&a[d..2 * d]).any(|(x, y)| (x - y).abs() > 1e-4));
+}
