@@ -2,16 +2,13 @@
 //! the built-in architectures as ONNX that load again; refuses what it cannot time.
 #![allow(clippy::unwrap_used, missing_docs)]
 
-use std::path::Path;
-use std::process::{Command, Output};
+mod common;
 
-fn mmplace(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mmplace")).args(args).output().expect("binary runs")
-}
+use common::{fixture, mmplace, ok};
 
 #[test]
 fn times_a_model_file_and_reports_its_shapes() {
-    let model = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/fixtures/encoder/tiny_encoder.onnx");
+    let model = fixture("encoder/tiny_encoder.onnx");
     let out = mmplace(&[
         "bench",
         "encoder",
@@ -23,7 +20,7 @@ fn times_a_model_file_and_reports_its_shapes() {
         "0.02",
         "--json",
     ]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    ok(&out);
     let line: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(line["input"], serde_json::json!([16, 64]));
     assert_eq!(line["descriptor_dim"], 128);
@@ -45,7 +42,7 @@ fn writes_the_built_in_architectures_as_loadable_onnx() {
         "--seconds",
         "0.01",
     ]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    ok(&out);
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("32×512 → 512") && text.contains("64×768 → 6144"), "{text}");
     let bytes = std::fs::read(dir.path().join("default_32x512.onnx")).unwrap();

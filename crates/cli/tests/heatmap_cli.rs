@@ -2,16 +2,11 @@
 //! (`scripts/make_point_target_fixture.py`), plus the ways users get it wrong.
 #![allow(clippy::unwrap_used, missing_docs)]
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
 
-fn fixture(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/fixtures").join(name)
-}
-
-fn mmplace(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mmplace")).args(args).output().expect("binary runs")
-}
+use common::{fixture, mmplace};
+use std::path::Path;
+use std::process::Output;
 
 fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()

@@ -3,16 +3,10 @@
 //! frame, and a damaged map file is refused by name.
 #![allow(clippy::unwrap_used, missing_docs)]
 
+mod common;
+
+use common::{mmplace, ok};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn mmplace(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mmplace")).args(args).output().expect("binary runs")
-}
-
-fn ok(o: &Output) {
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-}
 
 fn model() -> String {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/mmplace-default.onnx").to_str().unwrap().to_string()

@@ -2,16 +2,11 @@
 //! back: captures, .cfg, poses, turntable logs, heatmaps, dataset.json.
 #![allow(clippy::unwrap_used, missing_docs)]
 
+mod common;
+
+use common::{mmplace, ok};
 use std::path::Path;
-use std::process::{Command, Output};
-
-fn mmplace(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_mmplace")).args(args).output().expect("binary runs")
-}
-
-fn ok(o: &Output) {
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-}
+use std::process::Output;
 
 fn simulate(out: &Path, extra: &[&str]) -> Output {
     let mut args =

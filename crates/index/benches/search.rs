@@ -8,23 +8,10 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use mmplace_index::{CompactParams, MapIndex, Place};
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, StandardNormal};
 
-fn descriptors(n: usize, dim: usize, seed: u64) -> Vec<f32> {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut state: Vec<f32> = (0..dim).map(|_| StandardNormal.sample(&mut rng)).collect();
-    let mut out = Vec::with_capacity(n * dim);
-    for _ in 0..n {
-        for s in state.iter_mut() {
-            *s = 0.97 * *s + 0.25 * gauss(&mut rng);
-        }
-        let norm = state.iter().map(|s| s.max(0.0).powi(2)).sum::<f32>().sqrt();
-        out.extend(state.iter().map(|s| s.max(0.0) / norm));
-    }
-    out
-}
+#[path = "../tests/support/mod.rs"]
+mod support;
+use support::trajectory;
 
 fn time_queries(map: &MapIndex, queries: &[f32], dim: usize) -> (f64, f64, f64) {
     let mut runs = Vec::new();
@@ -49,7 +36,7 @@ fn main() {
             // The compact basis is learned on the first 10k entries; the rest are added to it,
             // as a map that grows while driving.
             let learn = n.min(10_000);
-            let data = descriptors(n, dim, 1);
+            let data = trajectory(n, dim, 1);
             let mut exact = MapIndex::new(dim).expect("map");
             for (i, d) in data.chunks(dim).enumerate().take(learn) {
                 exact
@@ -64,7 +51,7 @@ fn main() {
                 exact.add(d, p.clone()).expect("add");
                 compact.add(d, p).expect("add");
             }
-            let queries = descriptors(50, dim, 2);
+            let queries = trajectory(50, dim, 2);
             for (name, map) in [("exact", &exact), ("compact", &compact)] {
                 let (median, lo, hi) = time_queries(map, &queries, dim);
                 println!("| {dim} | {n} | {name} | {} | {median:.3} | {lo:.3}–{hi:.3} |", map.bytes_per_entry());
@@ -72,8 +59,4 @@ fn main() {
             eprintln!("(learning the compact basis on {learn} × {dim}: {learn_s:.1} s)");
         }
     }
-}
-
-fn gauss(rng: &mut ChaCha8Rng) -> f32 {
-    StandardNormal.sample(rng)
 }

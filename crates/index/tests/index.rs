@@ -3,11 +3,13 @@
 
 #![allow(clippy::unwrap_used)]
 
+mod support;
+
 use mmplace_index::{CompactParams, IndexError, MapIndex, Place};
 use proptest::prelude::*;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, StandardNormal};
+use support::{gauss, normalise, trajectory};
 
 fn place(i: usize) -> Place {
     Place {
@@ -17,28 +19,6 @@ fn place(i: usize) -> Place {
         frame: i as u32,
         sequence: format!("sequence{}", i % 3),
     }
-}
-
-fn normalise(v: &mut [f32]) {
-    let n = v.iter().map(|x| x * x).sum::<f32>().sqrt();
-    v.iter_mut().for_each(|x| *x /= n);
-}
-
-/// Descriptors along a trajectory: a slowly drifting random walk (neighbouring frames look
-/// alike, as encoder outputs of consecutive radar frames do), L2-normalised.
-fn trajectory(n: usize, dim: usize, seed: u64) -> Vec<f32> {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut state: Vec<f32> = (0..dim).map(|_| StandardNormal.sample(&mut rng)).collect();
-    let mut out = Vec::with_capacity(n * dim);
-    for _ in 0..n {
-        for s in state.iter_mut() {
-            *s = 0.97 * *s + 0.25 * gauss(&mut rng);
-        }
-        let mut v: Vec<f32> = state.iter().map(|s| s.max(0.0)).collect(); // ReLU features
-        normalise(&mut v);
-        out.extend(v);
-    }
-    out
 }
 
 fn noisy(v: &[f32], dim: usize, sigma: f32, seed: u64) -> Vec<f32> {
@@ -223,8 +203,4 @@ proptest! {
         framed.extend_from_slice(&bytes);
         let _ = MapIndex::from_bytes(&framed);
     }
-}
-
-fn gauss(rng: &mut ChaCha8Rng) -> f32 {
-    StandardNormal.sample(rng)
 }

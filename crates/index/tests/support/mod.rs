@@ -1,0 +1,34 @@
+//! Synthetic descriptors shared by the index tests and the search benchmark.
+#![allow(dead_code)]
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+
+/// Scale `v` to unit length.
+pub fn normalise(v: &mut [f32]) {
+    let n = v.iter().map(|x| x * x).sum::<f32>().sqrt();
+    v.iter_mut().for_each(|x| *x /= n);
+}
+
+/// One standard normal sample.
+pub fn gauss(rng: &mut ChaCha8Rng) -> f32 {
+    StandardNormal.sample(rng)
+}
+
+/// Descriptors along a trajectory: a slowly drifting random walk (neighbouring frames look
+/// alike, as encoder outputs of consecutive radar frames do), L2-normalised.
+pub fn trajectory(n: usize, dim: usize, seed: u64) -> Vec<f32> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut state: Vec<f32> = (0..dim).map(|_| StandardNormal.sample(&mut rng)).collect();
+    let mut out = Vec::with_capacity(n * dim);
+    for _ in 0..n {
+        for s in state.iter_mut() {
+            *s = 0.97 * *s + 0.25 * gauss(&mut rng);
+        }
+        let mut v: Vec<f32> = state.iter().map(|s| s.max(0.0)).collect(); // ReLU features
+        normalise(&mut v);
+        out.extend(v);
+    }
+    out
+}
