@@ -5,7 +5,7 @@ median with min and max). The two runtimes alternate, round by round, so a noisy
 both alike. Outside the Rust build and the tests.
 
   pip install onnxruntime numpy
-  cargo build --release -p mmplace-cli
+  source scripts/env.sh && cargo build --release -p mmplace-cli
   python3 scripts/bench_encoder_peers.py [--rounds 3] [--runs 5] [model.onnx ...]
 
 Without model files it times the two built-in architectures (random weights).
@@ -15,7 +15,9 @@ import numpy as np
 import onnxruntime as ort
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
-TARGET = pathlib.Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target"))
+# Where scripts/env.sh builds (run.sh and test.sh source it), unless CARGO_TARGET_DIR says otherwise.
+CACHE = pathlib.Path(os.environ.get("XDG_CACHE_HOME", pathlib.Path.home() / ".cache"))
+TARGET = pathlib.Path(os.environ.get("CARGO_TARGET_DIR", CACHE / "mmplace" / "target"))
 MMPLACE = TARGET / "release" / "mmplace"
 
 
@@ -53,7 +55,7 @@ def main():
     ap.add_argument("--seconds", type=float, default=1.0)
     args = ap.parse_args()
     if not MMPLACE.exists():
-        sys.exit(f"{MMPLACE} not found: cargo build --release -p mmplace-cli first")
+        sys.exit(f"{MMPLACE} not found: source scripts/env.sh && cargo build --release -p mmplace-cli first")
     tmp = tempfile.mkdtemp(prefix="mmplace-bench-")
     try:
         run(args, tmp)

@@ -1,18 +1,17 @@
 //! From a sequence's frames to descriptors: heatmaps read from `.npy` files, or computed from
 //! the raw IF capture (`raw_data/adc_data.bin` + `raw_data/radar.cfg`) — the full pipeline.
 
-use std::fs::File;
-use std::io::BufReader;
 use std::path::Path;
 
 use anyhow::{Context, Result, bail};
 use clap::ValueEnum;
 use indicatif::{ProgressBar, ProgressStyle};
-use mmplace_core::config::ti_cfg::parse_ti_cfg;
 use mmplace_core::{CaptureReader, HeatmapOptions, HeatmapPlan, RawFrame};
 use mmplace_dataset::{Sequence, read_heatmap};
 use mmplace_model::{Encoder, prepare_input};
 use rayon::prelude::*;
+
+use crate::radar_input::{RadarConfigInput, open_capture};
 
 /// Where heatmaps come from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -70,16 +69,13 @@ pub fn from_capture(
     range_bins: usize,
     pb: &ProgressBar,
 ) -> Result<Vec<Vec<f32>>> {
-    let text = std::fs::read_to_string(cfg_path).with_context(|| format!("cannot read {}", cfg_path.display()))?;
-    let config = parse_ti_cfg(&text).with_context(|| format!("in {}", cfg_path.display()))?.config;
+    let config = RadarConfigInput { path: cfg_path.to_path_buf(), iq: None, lanes: None }.load()?.0;
     let options = HeatmapOptions::default();
     let mut plan = HeatmapPlan::new(&config, &options)?;
-    let file = File::open(bin_path).with_context(|| {
-        format!("cannot open {} (generate the dataset with --raw for the capture pipeline)", bin_path.display())
-    })?;
-    let bytes = file.metadata().with_context(|| format!("cannot stat {}", bin_path.display()))?.len();
-    let (full, _) = plan.layout().frames_in(bytes);
-    let mut reader = CaptureReader::new(BufReader::with_capacity(1 << 20, file), &config)?;
+    let capture =
+        open_capture(&[bin_path.to_path_buf()]).context("generate the dataset with --raw for the capture pipeline")?;
+    let (full, _) = plan.layout().frames_in(capture.len());
+    let mut reader = CaptureReader::new(capture, &config)?;
     let mut frame = RawFrame::zeroed(reader.layout());
     let mut heatmap = plan.new_heatmap();
     let all: Vec<usize>;

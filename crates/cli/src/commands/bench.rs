@@ -5,12 +5,13 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::{Args, Subcommand};
 use mmplace_model::Encoder;
 use mmplace_model::onnx_writer::{Architecture, encoder_onnx, random_weights};
 
 use crate::output::write_bytes;
+use crate::pipeline::load_encoder;
 
 /// What to time.
 #[derive(Debug, Subcommand)]
@@ -53,23 +54,21 @@ fn run_encoder(args: EncoderBenchArgs) -> Result<()> {
         "--seconds must be above 0 and at most 600, not {}",
         args.seconds
     );
-    let mut models: Vec<(String, Vec<u8>)> = Vec::new();
+    let mut models: Vec<(String, Encoder)> = Vec::new();
     if args.models.is_empty() {
         for (name, arch) in [("default_32x512", Architecture::default_cpu()), ("paper_64x768", Architecture::paper())] {
             let bytes = encoder_onnx(&arch, &random_weights(&arch, 1))?;
             if let Some(dir) = &args.write_onnx {
                 write_bytes(&dir.join(format!("{name}.onnx")), &bytes)?;
             }
-            models.push((name.into(), bytes));
+            models.push((name.into(), Encoder::from_onnx_bytes(&bytes)?));
         }
     } else {
         for path in &args.models {
-            let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
-            models.push((path.display().to_string(), bytes));
+            models.push((path.display().to_string(), load_encoder(path)?));
         }
     }
-    for (name, bytes) in models {
-        let encoder = Encoder::from_onnx_bytes(&bytes).with_context(|| format!("loading {name}"))?;
+    for (name, encoder) in models {
         let c = encoder.contract();
         let x: Vec<f32> = (0..c.angle_bins * c.range_bins).map(|i| (i % 97) as f32 / 97.0).collect();
         // Warm up (caches, page faults) for about a fifth of a run.

@@ -55,10 +55,9 @@ pub fn run(args: DemoArgs) -> Result<()> {
     let t0 = Instant::now();
     let data = args.data.clone().unwrap_or_else(default_data);
     let plan = dataset::plan("mini", DEMO_SEED)?;
-    let tests: Vec<String> =
-        plan.sequences.iter().filter(|s| s.role == dataset::Role::Test).map(|s| s.index.to_string()).collect();
+    let tests: Vec<usize> = plan.sequences.iter().filter(|s| s.role == dataset::Role::Test).map(|s| s.index).collect();
     eprintln!("1/3 simulating the mini benchmark (seed {DEMO_SEED}, raw IF captures) in {}", data.display());
-    generate_dataset(&plan, &data, true, Some(&tests.join(",")))?;
+    generate_dataset(&plan, &data, true, Some(&tests))?;
 
     let (encoder, model_name) = match &args.model {
         Some(p) => (crate::pipeline::load_encoder(p)?, p.display().to_string()),

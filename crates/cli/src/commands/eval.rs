@@ -183,10 +183,7 @@ pub fn evaluate_sequence(seq: &Sequence, encoder: &Encoder, args: &EvalArgs, out
 /// Which sequences to evaluate.
 pub fn chosen_sequences(dataset: &Path, list: Option<&str>) -> Result<Vec<usize>> {
     if let Some(s) = list {
-        return s
-            .split(',')
-            .map(|x| x.trim().parse::<usize>().with_context(|| format!("`{x}` in --sequences is not an index")))
-            .collect();
+        return crate::commands::parse_indices(s);
     }
     let all = list_sequences(dataset)?;
     let meta = mmplace_dataset::read_meta(dataset)?;

@@ -22,7 +22,7 @@ pub struct FramesInput {
     /// DCA1000 capture (`adc_data.bin`); needs --radar-config.
     #[arg(long, conflicts_with = "heatmaps")]
     capture: Option<PathBuf>,
-    /// The radar's TI `.cfg` for --capture.
+    /// The radar configuration for --capture: TI `.cfg`, or the JSON form (`.json`).
     #[arg(long)]
     radar_config: Option<PathBuf>,
     /// Directory of `.npy` heatmaps (frame number at the end of each name).

@@ -7,3 +7,11 @@ pub mod preview;
 pub mod radar_config;
 pub mod simulate;
 pub mod train;
+
+/// A `--sequences 1,2,3` list as sequence indices.
+pub fn parse_indices(list: &str) -> anyhow::Result<Vec<usize>> {
+    use anyhow::Context;
+    list.split(',')
+        .map(|x| x.trim().parse::<usize>().with_context(|| format!("`{x}` in --sequences is not an index")))
+        .collect()
+}

@@ -314,23 +314,17 @@ fn completion_marker(plan: &SequencePlan, raw: bool, radar: &RadarConfig, heatma
 /// Run `mmplace dataset`.
 pub fn run_dataset(args: DatasetArgs) -> Result<()> {
     let plan = dataset::plan(&args.preset, args.seed)?;
-    generate_dataset(&plan, &args.out, args.raw, args.sequences.as_deref())
+    let wanted = args.sequences.as_deref().map(crate::commands::parse_indices).transpose()?;
+    generate_dataset(&plan, &args.out, args.raw, wanted.as_deref())
 }
 
 /// Generate (or reuse) the sequences of `plan` under `out`, then write dataset.json.
-pub fn generate_dataset(plan: &DatasetPlan, out: &Path, raw: bool, only: Option<&str>) -> Result<()> {
-    let wanted: Option<Vec<usize>> = only
-        .map(|s| {
-            s.split(',')
-                .map(|x| x.trim().parse::<usize>().with_context(|| format!("`{x}` in --sequences is not an index")))
-                .collect()
-        })
-        .transpose()?;
+pub fn generate_dataset(plan: &DatasetPlan, out: &Path, raw: bool, wanted: Option<&[usize]>) -> Result<()> {
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     let progress = MultiProgress::new();
     let mut records = Vec::new();
     for sp in &plan.sequences {
-        let asked = wanted.as_ref().is_none_or(|w| w.contains(&sp.index));
+        let asked = wanted.is_none_or(|w| w.contains(&sp.index));
         let dir = out.join(sp.name());
         let marker_path = dir.join(".complete");
         let marker = completion_marker(sp, raw, &plan.radar, &plan.heatmap);
