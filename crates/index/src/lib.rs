@@ -81,14 +81,20 @@ pub(crate) struct Compact {
 }
 
 impl Compact {
-    fn encode(&self, x: &[f32], codes: &mut Vec<u8>) -> f32 {
-        let (y, residual) = self.pca.project_with_residual(x);
-        codes.extend(
+    /// Append the codes of projection `y` and its residual energy.
+    fn push_codes(&mut self, y: &[f32], residual: f32) {
+        self.codes.extend(
             y.iter()
                 .zip(self.low.iter().zip(&self.step))
                 .map(|(&v, (&lo, &st))| if st > 0.0 { ((v - lo) / st).round().clamp(0.0, 255.0) as u8 } else { 0 }),
         );
-        residual
+        self.residual.push(residual);
+    }
+
+    /// Project `x` with the learned basis and append its codes.
+    fn encode(&mut self, x: &[f32]) {
+        let (y, residual) = self.pca.project_with_residual(x);
+        self.push_codes(&y, residual);
     }
 }
 
@@ -186,12 +192,7 @@ impl MapIndex {
                 vectors.extend_from_slice(descriptor);
                 norms.push(kernels::squared_norm(descriptor));
             }
-            Store::Compact(c) => {
-                let mut codes = std::mem::take(&mut c.codes);
-                let r = c.encode(descriptor, &mut codes);
-                c.codes = codes;
-                c.residual.push(r);
-            }
+            Store::Compact(c) => c.encode(descriptor),
         }
         self.places.push(place);
         Ok(self.places.len() - 1)
@@ -211,10 +212,10 @@ impl MapIndex {
             return Err(IndexError::Parameter(format!("{} PCA components", params.dims)));
         }
         let pca = Pca::learn(vectors, self.dim, dims, params.seed)?;
-        // Code range per component from the map's own projections.
-        let projected: Vec<Vec<f32>> = vectors.chunks(self.dim).map(|x| pca.project(x)).collect();
+        // Code range per component from the map's own projections (each entry projected once).
+        let projected: Vec<(Vec<f32>, f32)> = vectors.chunks(self.dim).map(|x| pca.project_with_residual(x)).collect();
         let (mut low, mut high) = (vec![f32::INFINITY; dims], vec![f32::NEG_INFINITY; dims]);
-        for y in &projected {
+        for (y, _) in &projected {
             for j in 0..dims {
                 low[j] = low[j].min(y[j]);
                 high[j] = high[j].max(y[j]);
@@ -222,12 +223,9 @@ impl MapIndex {
         }
         let step: Vec<f32> = low.iter().zip(&high).map(|(l, h)| (h - l) / 255.0).collect();
         let mut c = Compact { pca, low, step, codes: Vec::with_capacity(n * dims), residual: Vec::with_capacity(n) };
-        let mut codes = Vec::with_capacity(n * dims);
-        for x in vectors.chunks(self.dim) {
-            let r = c.encode(x, &mut codes);
-            c.residual.push(r);
+        for (y, residual) in &projected {
+            c.push_codes(y, *residual);
         }
-        c.codes = codes;
         Ok(MapIndex { dim: self.dim, places: self.places.clone(), store: Store::Compact(c) })
     }
 
