@@ -35,6 +35,8 @@ for target in "$host" wasm32-unknown-unknown wasm32-wasip1; do
   # its default build, no browser APIs (the browser package adds those).
   forbid mmplace "$target" clap rayon indicatif burn tokio wasm-bindgen-futures web-sys
 done
+# The browser package is bindings over the facade: nothing of the CLI's or of training.
+forbid mmplace-wasm wasm32-unknown-unknown clap rayon indicatif burn tokio
 
 # No file system, threads, processes or clocks in the pure crates' sources (tests may use them).
 for crate in core sim index eval mmplace; do

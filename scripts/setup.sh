@@ -20,4 +20,8 @@ for component in clippy rustfmt; do
     rustup component add "$component"
   fi
 done
+
+# Tools for the browser package and its tests, installed outside the clone and reused while their
+# pinned versions match (see scripts/tools.sh).
+bash scripts/tools.sh
 echo "setup: done"

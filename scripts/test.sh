@@ -21,14 +21,20 @@ step "tests"
 cargo test --workspace --locked
 
 step "wasm builds (browser and WASI) of the portable crates"
-# Type-checked for both targets (libraries: code generation adds nothing a compile error would
-# show). The browser and WASI issues add real builds that run.
+# Type-checked for both targets; the browser package is built and run in chromium below.
 for target in wasm32-unknown-unknown wasm32-wasip1; do
   cargo check --locked -p mmplace-core -p mmplace-viz -p mmplace-sim -p mmplace-model -p mmplace-index \
     -p mmplace-eval -p mmplace-dataset -p mmplace --target "$target"
 done
 # The CLI without training is what the WASI gateway builds on.
 cargo check --locked -p mmplace-cli --no-default-features --target wasm32-wasip1
+# The browser package's own code, lints included (its browser tests exist only for wasm).
+cargo clippy --locked -p mmplace-wasm --target wasm32-unknown-unknown --all-targets -- -D warnings
+
+step "browser: the package in headless chromium"
+# wasm-bindgen-test suite (same numbers as native, errors as exceptions), then Worker recovery
+# and map files shared with the CLI built by `cargo test` above.
+bash scripts/test-browser.sh "$CARGO_TARGET_DIR/debug/mmplace"
 
 step "crate layering"
 bash scripts/check-deps.sh

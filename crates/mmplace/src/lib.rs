@@ -62,8 +62,8 @@ pub use source::{CaptureStream, GapPolicy, InputFormat, SourceCounters, UartStre
 
 pub use mmplace_core::config::{ConfigFormat, ConfigOverrides, LoadedConfig, load_radar_config};
 pub use mmplace_core::turntable::{TurntableCounters, TurntableDecoder, TurntableSample};
-pub use mmplace_core::uart::{DetectedPoint, UartCounters, UartDecoder, detected_points};
-pub use mmplace_core::{Heatmap, HeatmapOptions, HeatmapPlan, Pose, RadarConfig, RawFrame};
+pub use mmplace_core::uart::{DetectedPoint, UartCounters, UartDecoder, UartFrame, UartHeader, detected_points};
+pub use mmplace_core::{Heatmap, HeatmapOptions, HeatmapPlan, IqOrder, LvdsLanes, Pose, RadarConfig, RawFrame};
 pub use mmplace_dataset::parse_odometry;
 pub use mmplace_index::{MapIndex, Place};
 pub use mmplace_model::Encoder;

@@ -18,6 +18,38 @@ use crate::pipeline::load_encoder;
 pub enum BenchCommand {
     /// Encoder inference, batch 1, one thread.
     Encoder(EncoderBenchArgs),
+    /// The whole chain per frame, one thread: IF capture → heatmap → descriptor → match, and
+    /// the UART decoder's throughput.
+    Pipeline(PipelineBenchArgs),
+}
+
+/// Arguments of `mmplace bench pipeline`.
+#[derive(Debug, Args)]
+pub struct PipelineBenchArgs {
+    /// Radar configuration (TI .cfg or JSON) [default: the benchmark's AWR1642 profile, 1024
+    /// samples × 64 loops × 2 TX × 4 RX, 2 MiB per frame].
+    #[arg(long)]
+    radar_config: Option<PathBuf>,
+    /// Encoder (ONNX) [default: the shipped model].
+    #[arg(long)]
+    model: Option<PathBuf>,
+    /// Entries of the map each frame is matched against (random unit descriptors: the scan's
+    /// cost does not depend on the values).
+    #[arg(long, default_value_t = 2000)]
+    map_entries: usize,
+    /// Frames per timed run (a capture of random samples: the FFTs' cost does not depend on them).
+    #[arg(long, default_value_t = 10)]
+    frames: usize,
+    /// Timed runs; the median, minimum and maximum are reported.
+    #[arg(long, default_value_t = 7)]
+    runs: usize,
+    /// Write the inputs here (`bench.json` radar configuration, `capture.bin`, `uart.bin`) to
+    /// time the very same in the browser (scripts/bench-browser.sh).
+    #[arg(long)]
+    write_inputs: Option<PathBuf>,
+    /// One JSON object on stdout instead of text.
+    #[arg(long)]
+    json: bool,
 }
 
 /// Arguments of `mmplace bench encoder`.
@@ -44,7 +76,129 @@ pub struct EncoderBenchArgs {
 pub fn run(command: BenchCommand) -> Result<()> {
     match command {
         BenchCommand::Encoder(args) => run_encoder(args),
+        BenchCommand::Pipeline(args) => run_pipeline(args),
     }
+}
+
+/// A deterministic pseudo-random sequence (xorshift64*): bench inputs need no statistics, only
+/// the same bytes everywhere.
+struct Noise(u64);
+
+impl Noise {
+    fn next(&mut self) -> u64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
+    }
+    /// Bytes whose int16 words stay within ±2048 (a plausible IF level).
+    fn samples(&mut self, bytes: usize) -> Vec<u8> {
+        (0..bytes / 2).flat_map(|_| (((self.next() >> 40) % 4096) as i16 - 2048).to_le_bytes()).collect()
+    }
+}
+
+/// The median, minimum and maximum of `values`.
+fn spread(mut values: Vec<f64>) -> (f64, f64, f64) {
+    values.sort_by(f64::total_cmp);
+    (values[values.len() / 2], values[0], values[values.len() - 1])
+}
+
+fn run_pipeline(args: PipelineBenchArgs) -> Result<()> {
+    use mmplace::{Embedder, MapBuilder, Pipeline, PipelineOptions, Place, Pose};
+    anyhow::ensure!(args.runs > 0 && args.frames > 0, "--runs and --frames must be at least 1");
+    let config = match &args.radar_config {
+        Some(path) => crate::radar_input::RadarConfigInput { path: path.clone(), iq: None, lanes: None }.load()?.0,
+        None => mmplace::RadarConfig::awr1642_paper(),
+    };
+    let (encoder, label) = load_encoder(args.model.as_deref())?;
+    let mut noise = Noise(0x6d6d_706c_6163_6521);
+    let capture = noise.samples(config.frame_bytes() * args.frames);
+
+    let dim = encoder.contract().descriptor_dim;
+    let mut builder = MapBuilder::new(&encoder, &label)?;
+    for i in 0..args.map_entries {
+        let d: Vec<f32> = (0..dim).map(|_| (noise.next() >> 40) as f32 / (1u64 << 24) as f32 - 0.5).collect();
+        let norm = d.iter().map(|x| x * x).sum::<f32>().sqrt();
+        let d: Vec<f32> = d.iter().map(|x| x / norm).collect();
+        let place = Place { pose: Pose::new(i as f64, 0.0, 0.0), frame: i as u32, sequence: "bench".into() };
+        builder.add(&d, place)?;
+    }
+    let map = builder.finish(mmplace::IndexKind::Exact)?;
+
+    // The UART stream of the same radar: TLV 4 of every range bin and virtual antenna.
+    let range_bins = config.adc_samples.next_power_of_two();
+    let tlv4 = noise.samples(range_bins * config.num_virtual_antennas() * 4);
+    let uart: Vec<u8> = (0..args.frames.max(50) as u32)
+        .flat_map(|n| mmplace_core::uart::encode_frame(0xA1642, 0x0305_0004, n + 1, &[(4, &tlv4)]))
+        .collect();
+
+    if let Some(dir) = &args.write_inputs {
+        write_bytes(&dir.join("bench.json"), config.to_json().as_bytes())?;
+        write_bytes(&dir.join("capture.bin"), &capture)?;
+        write_bytes(&dir.join("uart.bin"), &uart)?;
+    }
+
+    let mut full = Pipeline::new(config.clone(), PipelineOptions::default(), Some(Embedder::new(encoder, &label)))?;
+    full.attach_map(map)?;
+    let mut heatmaps_only = Pipeline::new(config.clone(), PipelineOptions::default(), None)?;
+    let time = |pipeline: &mut Pipeline| -> Result<Vec<f64>> {
+        let mut rates = Vec::with_capacity(args.runs);
+        for run in 0..=args.runs {
+            let (start, mut n) = (Instant::now(), 0usize);
+            pipeline.push(&capture, &mut |out| {
+                std::hint::black_box(out.matches.first());
+                n += 1;
+                Ok(())
+            })?;
+            anyhow::ensure!(n == args.frames, "the capture gave {n} frames, not {}", args.frames);
+            // The first run warms caches up and is not counted.
+            if run > 0 {
+                rates.push(n as f64 / start.elapsed().as_secs_f64());
+            }
+        }
+        Ok(rates)
+    };
+    let (fps, fps_min, fps_max) = spread(time(&mut full)?);
+    let (hfps, hfps_min, hfps_max) = spread(time(&mut heatmaps_only)?);
+
+    let mut uart_rates = Vec::with_capacity(args.runs);
+    for _ in 0..args.runs {
+        let mut decoder = mmplace_core::uart::UartDecoder::new();
+        let (start, mut frames) = (Instant::now(), 0usize);
+        for chunk in uart.chunks(64 * 1024) {
+            decoder
+                .push::<()>(chunk, &mut |f| {
+                    std::hint::black_box(f.tlvs.len());
+                    frames += 1;
+                    Ok(())
+                })
+                .ok();
+        }
+        std::hint::black_box(frames);
+        uart_rates.push(uart.len() as f64 / 1e6 / start.elapsed().as_secs_f64());
+    }
+    let (uart_mbps, uart_min, uart_max) = spread(uart_rates);
+
+    if args.json {
+        let line = serde_json::json!({
+            "frame_bytes": config.frame_bytes(), "frames_per_run": args.frames, "map_entries": args.map_entries,
+            "runs": args.runs,
+            "pipeline_fps": { "median": fps, "min": fps_min, "max": fps_max },
+            "heatmap_fps": { "median": hfps, "min": hfps_min, "max": hfps_max },
+            "uart_mb_per_s": { "median": uart_mbps, "min": uart_min, "max": uart_max },
+        });
+        println!("{line}");
+    } else {
+        println!(
+            "IF → heatmap → descriptor → match ({} B frames, {} map entries): median {fps:.1} frames/s (min {fps_min:.1}, max {fps_max:.1})",
+            config.frame_bytes(),
+            args.map_entries
+        );
+        println!("IF → heatmap only: median {hfps:.1} frames/s (min {hfps_min:.1}, max {hfps_max:.1})");
+        println!("UART decoder: median {uart_mbps:.0} MB/s (min {uart_min:.0}, max {uart_max:.0})");
+        println!("over {} runs of {} frames, one thread", args.runs, args.frames);
+    }
+    Ok(())
 }
 
 fn run_encoder(args: EncoderBenchArgs) -> Result<()> {

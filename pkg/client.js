@@ -1,0 +1,117 @@
+// A small client for pkg/worker.js: the mmplace module runs in a Web Worker, calls are promises,
+// errors are MmplaceError with a `kind`, and a worker whose instance trapped is replaced by a
+// fresh one (objects made in the old one are gone: calls on them fail with kind "stale-handle").
+
+/** An error from mmplace: `kind` says what went wrong (see the package README). */
+export class MmplaceError extends Error {
+  constructor(kind, message) {
+    super(message);
+    this.name = 'MmplaceError';
+    this.kind = kind;
+  }
+}
+
+export class MmplaceClient {
+  #workerUrl; #wasmUrl; #worker = null; #pending = new Map(); #nextId = 1; #ready = null;
+  /** Times the worker was replaced after a trap. */
+  restarts = 0;
+  /** Called with the trap's message after each restart. */
+  onrestart = null;
+
+  constructor({ workerUrl, wasmUrl } = {}) {
+    this.#workerUrl = workerUrl ?? new URL('./worker.js', import.meta.url);
+    this.#wasmUrl = wasmUrl;
+  }
+
+  /** A client with its worker started and the module instantiated. */
+  static async create(options) {
+    const client = new MmplaceClient(options);
+    await client.ready();
+    return client;
+  }
+
+  /** Resolves with `{ version, testHooks }` once the module is instantiated. */
+  ready() {
+    if (!this.#ready) this.#ready = this.#start();
+    return this.#ready;
+  }
+
+  #start() {
+    const worker = new Worker(this.#workerUrl, { type: 'module' });
+    this.#worker = worker;
+    worker.onmessage = ({ data }) => {
+      if (data.crashed) return this.#crashed(worker, data.message);
+      // A trap answers its call with kind "crashed": replace the worker before anything else
+      // is sent to it (the call itself is rejected with the rest).
+      if (!data.ok && data.error.kind === 'crashed') return this.#crashed(worker, data.error.message);
+      const call = this.#pending.get(data.id);
+      if (!call) return;
+      this.#pending.delete(data.id);
+      if (data.ok) call.resolve(data.result);
+      else call.reject(new MmplaceError(data.error.kind, data.error.message));
+    };
+    worker.onerror = (event) => {
+      event.preventDefault?.();
+      this.#crashed(worker, event.message ?? 'the worker failed');
+    };
+    const wasm = this.#wasmUrl === undefined ? undefined : String(this.#wasmUrl);
+    return this.#post('init', { wasm, handleBase: 1 + this.restarts * 1e9 }, []);
+  }
+
+  #crashed(worker, message) {
+    if (worker !== this.#worker) return;
+    worker.terminate();
+    for (const call of this.#pending.values()) call.reject(new MmplaceError('crashed', `the module trapped: ${message}`));
+    this.#pending.clear();
+    this.restarts += 1;
+    this.#ready = this.#start();
+    this.onrestart?.(message);
+  }
+
+  #post(op, args, transfer) {
+    const id = this.#nextId++;
+    return new Promise((resolve, reject) => {
+      this.#pending.set(id, { resolve, reject });
+      this.#worker.postMessage({ id, op, args }, transfer);
+    });
+  }
+
+  /** Run one worker operation (see worker.js for the list); `transfer` moves buffers. */
+  async call(op, args = {}, transfer = []) {
+    await this.ready();
+    return this.#post(op, args, transfer);
+  }
+
+  /** Stop the worker; pending calls fail with kind "closed". */
+  close() {
+    this.#worker?.terminate();
+    for (const call of this.#pending.values()) call.reject(new MmplaceError('closed', 'the client was closed'));
+    this.#pending.clear();
+    this.#worker = null;
+    this.#ready = Promise.reject(new MmplaceError('closed', 'the client was closed'));
+    this.#ready.catch(() => {});
+  }
+
+  loadConfig(bytes, fileName, overrides) { return this.call('loadConfig', { bytes, fileName, overrides }); }
+  loadEncoder(onnx, label) { return this.call('loadEncoder', { onnx, label }); }
+  createPipeline(config, encoder, options) {
+    return this.call('createPipeline', { config: config.handle, encoder: encoder?.handle, options });
+  }
+  push(pipeline, bytes) { return this.call('push', { pipeline: pipeline.handle, bytes }); }
+  finish(pipeline) { return this.call('finish', { pipeline: pipeline.handle }); }
+  counters(obj) { return this.call('counters', { handle: obj.handle }); }
+  attachMap(pipeline, map) { return this.call('attachMap', { pipeline: pipeline.handle, map: map.handle }); }
+  createMapBuilder(encoder, extend) { return this.call('createMapBuilder', { encoder: encoder.handle, extend: extend?.handle }); }
+  addToMap(builder, descriptor, place) { return this.call('addToMap', { builder: builder.handle, descriptor, place }); }
+  finishMap(builder, kind) { return this.call('finishMap', { builder: builder.handle, kind }); }
+  loadMap(bytes) { return this.call('loadMap', { bytes }); }
+  saveMap(map) { return this.call('saveMap', { map: map.handle }); }
+  query(map, encoder, descriptor, k = 5, prior) {
+    return this.call('query', { map: map.handle, encoder: encoder.handle, descriptor, k, prior });
+  }
+  createUartDecoder() { return this.call('createUartDecoder'); }
+  createTurntableDecoder(joining = false) { return this.call('createTurntableDecoder', { joining }); }
+  pushStream(decoder, bytes) { return this.call('pushStream', { handle: decoder.handle, bytes }); }
+  finishStream(decoder) { return this.call('finishStream', { handle: decoder.handle }); }
+  free(obj) { return this.call('free', { handle: obj.handle }); }
+}

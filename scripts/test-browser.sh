@@ -1,0 +1,19 @@
+#!/usr/bin/env bash
+# The package in a real browser: the wasm-bindgen-test suite (crates/wasm/tests/browser.rs) in
+# headless chromium, then the page-level tests (tests/browser/run.mjs: Worker recovery, map files
+# shared with the CLI) on a package built with test hooks. Needs scripts/tools.sh to have run, and
+# the CLI binary (default: the debug build `cargo test` makes).
+# Usage: bash scripts/test-browser.sh [PATH/TO/mmplace]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+source scripts/env.sh
+tools="${XDG_CACHE_HOME:-$HOME/.cache}/mmplace/tools"
+cli=${1:-$CARGO_TARGET_DIR/debug/mmplace}
+export CHROMEDRIVER=${CHROMEDRIVER:-$(command -v chromedriver)}
+export WASM_BINDGEN_TEST_TIMEOUT=${WASM_BINDGEN_TEST_TIMEOUT:-300}
+export CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER="$tools/bin/wasm-bindgen-test-runner"
+# The suite runs on the package's own optimised profile, so it shares the package's build.
+cargo test --locked -p mmplace-wasm --target wasm32-unknown-unknown --profile wasm --test browser
+pkg="$CARGO_TARGET_DIR/pkg-test"
+bash scripts/build-wasm.sh --out "$pkg" --test-hooks
+node tests/browser/run.mjs --pkg "$pkg" --cli "$cli"

@@ -1,0 +1,41 @@
+#!/usr/bin/env bash
+# Installs the browser toolchain, pinned, into the cache outside the clone (safe to re-run; each
+# tool is kept while its version matches):
+# - Debian's chromium + chromium-driver (headless browser tests);
+# - wasm-bindgen-cli at exactly the wasm-bindgen version in Cargo.lock (it also gives
+#   wasm-bindgen-test-runner);
+# - npm packages under tests/browser (binaryen's wasm-opt, playwright-core, onnxruntime-web).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+tools="${XDG_CACHE_HOME:-$HOME/.cache}/mmplace/tools"
+mkdir -p "$tools"
+
+if ! command -v chromium >/dev/null || ! command -v chromedriver >/dev/null; then
+  echo "tools: installing chromium and chromium-driver (apt)"
+  sudo=""
+  [ "$(id -u)" -ne 0 ] && sudo="sudo"
+  $sudo apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq chromium chromium-driver >/dev/null
+fi
+
+# The CLI must match the crate exactly, or the generated glue and the module disagree.
+bindgen_version=$(awk '/^name = "wasm-bindgen"$/ { getline; gsub(/version = |"/, ""); print; exit }' Cargo.lock)
+if ! "$tools/bin/wasm-bindgen" --version 2>/dev/null | grep -qx "wasm-bindgen $bindgen_version"; then
+  echo "tools: building wasm-bindgen-cli $bindgen_version (a few minutes, once)"
+  cargo info "wasm-bindgen-cli@$bindgen_version" >/dev/null 2>&1 || true
+  src=$(ls -d "${CARGO_HOME:-$HOME/.cargo}"/registry/src/*/"wasm-bindgen-cli-$bindgen_version" | head -1)
+  work=$(mktemp -d)
+  cp -r "$src/." "$work"
+  # The registry here lacks webpki-roots 1.0.11, which the CLI's lock file names; 1.0.10 is
+  # the same API (it only serves the CLI's download feature, unused here).
+  (cd "$work" && cargo update -q -p webpki-roots --precise 1.0.10 2>/dev/null || true)
+  CARGO_TARGET_DIR="$tools/build" cargo install --quiet --locked --path "$work" --root "$tools"
+  rm -rf "$work"
+fi
+
+if [ ! -x tests/browser/node_modules/.bin/wasm-opt ] || ! cmp -s tests/browser/package-lock.json tests/browser/node_modules/.package-lock.json.installed; then
+  echo "tools: installing the browser test's npm packages"
+  (cd tests/browser && npm ci --no-audit --no-fund --loglevel=error)
+  cp tests/browser/package-lock.json tests/browser/node_modules/.package-lock.json.installed
+fi
+echo "tools: chromium $(chromium --version | awk '{print $2}'), wasm-bindgen $bindgen_version, wasm-opt $(tests/browser/node_modules/.bin/wasm-opt --version | awk '{print $3}')"
