@@ -22,10 +22,20 @@ fi
 bindgen_version=$(awk '/^name = "wasm-bindgen"$/ { getline; gsub(/version = |"/, ""); print; exit }' Cargo.lock)
 if ! "$tools/bin/wasm-bindgen" --version 2>/dev/null | grep -qx "wasm-bindgen $bindgen_version"; then
   echo "tools: building wasm-bindgen-cli $bindgen_version (a few minutes, once)"
+  # `cargo info` fetches the crate from the registry (cargo has no plain download command).
   cargo info "wasm-bindgen-cli@$bindgen_version" >/dev/null 2>&1 || true
-  src=$(ls -d "${CARGO_HOME:-$HOME/.cargo}"/registry/src/*/"wasm-bindgen-cli-$bindgen_version" | head -1)
+  registry="${CARGO_HOME:-$HOME/.cargo}/registry"
   work=$(mktemp -d)
-  cp -r "$src/." "$work"
+  src=$(ls -d "$registry"/src/*/"wasm-bindgen-cli-$bindgen_version" 2>/dev/null | head -1 || true)
+  crate=$(ls "$registry"/cache/*/"wasm-bindgen-cli-$bindgen_version.crate" 2>/dev/null | head -1 || true)
+  if [ -n "$src" ]; then
+    cp -r "$src/." "$work"
+  elif [ -n "$crate" ]; then
+    tar -xzf "$crate" -C "$work" --strip-components=1
+  else
+    echo "tools: could not fetch wasm-bindgen-cli $bindgen_version from the crate registry" >&2
+    exit 1
+  fi
   # The registry here lacks webpki-roots 1.0.11, which the CLI's lock file names; 1.0.10 is
   # the same API (it only serves the CLI's download feature, unused here).
   (cd "$work" && cargo update -q -p webpki-roots --precise 1.0.10 2>/dev/null || true)
