@@ -42,7 +42,10 @@ export interface Frame {
 
 export interface TurntableSample { time_s: number; angle_deg: number }
 export interface UartFrameInfo {
-  header: { version: number; total_len: number; platform: number; frame_number: number; tlvs: number; subframe: number | null };
+  header: {
+    version: number; total_len: number; platform: number; frame_number: number;
+    time_cpu_cycles: number; detected_objects: number; tlvs: number; subframe: number | null;
+  };
   tlvTypes: number[];
   points: { x_m: number; y_m: number; z_m: number; doppler: number }[] | null;
 }
@@ -72,5 +75,6 @@ export class MmplaceClient {
   createTurntableDecoder(joining?: boolean): Promise<Handle>;
   pushStream(decoder: Handle, bytes: Uint8Array): Promise<UartFrameInfo[] | TurntableSample[]>;
   finishStream(decoder: Handle): Promise<UartFrameInfo[] | TurntableSample[]>;
+  mapPlaces(map: MapHandle): Promise<Place[]>;
   free(obj: Handle): Promise<null>;
 }

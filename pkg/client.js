@@ -13,6 +13,9 @@ export class MmplaceError extends Error {
 
 export class MmplaceClient {
   #workerUrl; #wasmUrl; #worker = null; #pending = new Map(); #nextId = 1; #ready = null;
+  // A worker is replaced after a trap only if it had started: one that cannot even load (a
+  // missing file, a module this browser refuses) would fail again, forever.
+  #started = false;
   /** Times the worker was replaced after a trap. */
   restarts = 0;
   /** Called with the trap's message after each restart. */
@@ -39,6 +42,7 @@ export class MmplaceClient {
   #start() {
     const worker = new Worker(this.#workerUrl, { type: 'module' });
     this.#worker = worker;
+    this.#started = false;
     worker.onmessage = ({ data }) => {
       if (data.crashed) return this.#crashed(worker, data.message);
       // A trap answers its call with kind "crashed": replace the worker before anything else
@@ -55,14 +59,33 @@ export class MmplaceClient {
       this.#crashed(worker, event.message ?? 'the worker failed');
     };
     const wasm = this.#wasmUrl === undefined ? undefined : String(this.#wasmUrl);
-    return this.#post('init', { wasm, handleBase: 1 + this.restarts * 1e9 }, []);
+    const ready = this.#post('init', { wasm, handleBase: 1 + this.restarts * 1e9 }, []).then(
+      (info) => {
+        if (worker === this.#worker) this.#started = true;
+        return info;
+      },
+      (e) => {
+        // The module could not start in this worker: stop it and say why on every call.
+        if (worker === this.#worker) worker.terminate();
+        throw e;
+      },
+    );
+    ready.catch(() => {});
+    return ready;
   }
 
   #crashed(worker, message) {
     if (worker !== this.#worker) return;
     worker.terminate();
-    for (const call of this.#pending.values()) call.reject(new MmplaceError('crashed', `the module trapped: ${message}`));
+    const started = this.#started;
+    const why = started ? `the module trapped: ${message}` : `the module could not start: ${message}`;
+    for (const call of this.#pending.values()) call.reject(new MmplaceError('crashed', why));
     this.#pending.clear();
+    if (!started) {
+      this.#ready = Promise.reject(new MmplaceError('crashed', why));
+      this.#ready.catch(() => {});
+      return;
+    }
     this.restarts += 1;
     this.#ready = this.#start();
     this.onrestart?.(message);
@@ -71,8 +94,18 @@ export class MmplaceClient {
   #post(op, args, transfer) {
     const id = this.#nextId++;
     return new Promise((resolve, reject) => {
+      if (!this.#worker) {
+        reject(new MmplaceError('closed', 'the client was closed'));
+        return;
+      }
       this.#pending.set(id, { resolve, reject });
-      this.#worker.postMessage({ id, op, args }, transfer);
+      try {
+        this.#worker.postMessage({ id, op, args }, transfer);
+      } catch (e) {
+        // Arguments that cannot be cloned (a function, say) never reach the worker.
+        this.#pending.delete(id);
+        reject(new MmplaceError('options', `${op}: ${e?.message ?? e}`));
+      }
     });
   }
 
@@ -113,5 +146,6 @@ export class MmplaceClient {
   createTurntableDecoder(joining = false) { return this.call('createTurntableDecoder', { joining }); }
   pushStream(decoder, bytes) { return this.call('pushStream', { handle: decoder.handle, bytes }); }
   finishStream(decoder) { return this.call('finishStream', { handle: decoder.handle }); }
+  mapPlaces(map) { return this.call('mapPlaces', { map: map.handle }); }
   free(obj) { return this.call('free', { handle: obj.handle }); }
 }

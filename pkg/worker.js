@@ -56,7 +56,15 @@ const ops = {
   loadMap({ bytes }) { return mapInfo(mm.MapIndex.fromBytes(bytes)); },
   saveMap({ map }) { return get(map).toBytes(); },
   mapPlaces({ map }) { return get(map).places(); },
-  query({ map, encoder, descriptor, k, prior }) { return new mm.Matcher(get(map), get(encoder)).query(descriptor, k, prior); },
+  query({ map, encoder, descriptor, k, prior }) {
+    // A matcher holds a copy of the map: free it now rather than when the GC gets to it.
+    const matcher = new mm.Matcher(get(map), get(encoder));
+    try {
+      return matcher.query(descriptor, k, prior);
+    } finally {
+      matcher.free();
+    }
+  },
   createUartDecoder() { return { handle: keep(new mm.UartDecoder()) }; },
   createTurntableDecoder({ joining }) { return { handle: keep(new mm.TurntableDecoder(!!joining)) }; },
   pushStream({ handle, bytes }) { return get(handle).push(bytes); },

@@ -34,7 +34,7 @@ mkdir -p "$out"
 "$wasm_opt" -O3 --enable-simd --enable-bulk-memory --enable-reference-types --enable-sign-ext \
   --enable-nontrapping-float-to-int --enable-mutable-globals --enable-multivalue \
   "$out/mmplace_wasm_bg.wasm" -o "$out/mmplace_wasm_bg.wasm"
-if [ "$out" != pkg ]; then
+if [ "$(realpath "$out")" != "$(realpath pkg)" ]; then
   cp pkg/package.json pkg/README.md pkg/client.js pkg/client.d.ts pkg/worker.js "$out/"
 fi
 commit=$(git rev-parse --short HEAD 2>/dev/null || echo unknown)

@@ -9,7 +9,10 @@ cd "$(dirname "$0")/.."
 source scripts/env.sh
 tools="${XDG_CACHE_HOME:-$HOME/.cache}/mmplace/tools"
 cli=${1:-$CARGO_TARGET_DIR/debug/mmplace}
-export CHROMEDRIVER=${CHROMEDRIVER:-$(command -v chromedriver)}
+[ -x "$cli" ] || { echo "test-browser: no CLI at $cli (build it first: cargo test --workspace)" >&2; exit 1; }
+CHROMEDRIVER=${CHROMEDRIVER:-$(command -v chromedriver || true)}
+[ -n "$CHROMEDRIVER" ] || { echo "test-browser: chromedriver not found; run bash scripts/tools.sh" >&2; exit 1; }
+export CHROMEDRIVER
 export WASM_BINDGEN_TEST_TIMEOUT=${WASM_BINDGEN_TEST_TIMEOUT:-300}
 export CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER="$tools/bin/wasm-bindgen-test-runner"
 # The suite runs on the package's own optimised profile, so it shares the package's build.

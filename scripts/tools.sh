@@ -9,13 +9,22 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 tools="${XDG_CACHE_HOME:-$HOME/.cache}/mmplace/tools"
 mkdir -p "$tools"
+sudo=""
+[ "$(id -u)" -ne 0 ] && sudo="sudo"
+apt_updated=false
+apt_install() {
+  $apt_updated || { $sudo apt-get update -qq; apt_updated=true; }
+  DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq "$@" >/dev/null
+}
+
+if ! command -v node >/dev/null || ! command -v npm >/dev/null; then
+  echo "tools: installing Node.js and npm (apt)"
+  apt_install nodejs npm
+fi
 
 if ! command -v chromium >/dev/null || ! command -v chromedriver >/dev/null; then
   echo "tools: installing chromium and chromium-driver (apt)"
-  sudo=""
-  [ "$(id -u)" -ne 0 ] && sudo="sudo"
-  $sudo apt-get update -qq
-  DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq chromium chromium-driver >/dev/null
+  apt_install chromium chromium-driver
 fi
 
 # The CLI must match the crate exactly, or the generated glue and the module disagree.

@@ -48,14 +48,25 @@ await test('the worker client recovers from a trap; errors carry a kind', async 
     out.badMap = await kindOf(client.loadMap(new Uint8Array([1, 2, 3])));
     out.stillFine = (await client.createPipeline(cfg, null)).handle > 0;
     out.panic = await kindOf(client.call('panicForTests'));
-    out.stale = await kindOf(client.createPipeline(cfg, null));
+    // The new worker holds objects of its own before the old handle is tried, so a reused
+    // handle number would show.
     const cfg2 = await client.loadConfig(await bytes('/fixtures/point_targets.cfg'), 'point_targets.cfg');
+    out.newHandle = cfg2.handle;
+    out.stale = await kindOf(client.createPipeline(cfg, null));
+    out.uncloneable = await kindOf(client.loadConfig(() => 1, 'x.cfg'));
     const pipeline = await client.createPipeline(cfg2, null);
     const frames = await client.push(pipeline, await bytes('/fixtures/point_targets.bin'));
     out.framesAfterRestart = frames.length;
     out.heatmapLength = frames[0].heatmap.length;
     out.restarts = client.restarts;
     client.close();
+    out.afterClose = await kindOf(client.loadConfig(new Uint8Array(1)));
+    // A worker that cannot load is not restarted again and again.
+    const broken = new MmplaceClient({ workerUrl: '/pkg/no-such-worker.js' });
+    out.brokenStart = await kindOf(broken.ready());
+    await new Promise((r) => setTimeout(r, 500));
+    out.brokenRestarts = broken.restarts;
+    out.brokenCall = await kindOf(broken.loadConfig(new Uint8Array(1)));
     return out;
   });
   assert.equal(r.testHooks, true, 'the package under test must be built with --test-hooks');
@@ -67,6 +78,13 @@ await test('the worker client recovers from a trap; errors carry a kind', async 
   assert.equal(r.panic.kind, 'crashed');
   assert.match(r.panic.message, /unreachable|panic/i);
   assert.equal(r.stale.kind, 'stale-handle');
+  assert.ok(r.newHandle > 1e9, `handles of the second worker are numbered apart (got ${r.newHandle})`);
+  assert.equal(r.uncloneable.kind, 'options');
+  assert.equal(r.afterClose.kind, 'closed');
+  assert.equal(r.brokenStart.kind, 'crashed');
+  assert.match(r.brokenStart.message, /could not start/);
+  assert.equal(r.brokenRestarts, 0);
+  assert.equal(r.brokenCall.kind, 'crashed');
   assert.equal(r.restarts, 1);
   assert.equal(r.framesAfterRestart, 4);
   assert.equal(r.heatmapLength, 64 * 256);

@@ -354,6 +354,15 @@ impl HeatmapPlan {
                 o.angle_bins
             ));
         }
+        // Each axis is bounded above; their products size the buffers (angle × range bins,
+        // antennas × FFT size), which must stay far inside a 32-bit address space.
+        const MAX_CELLS: usize = 1 << 24;
+        if o.angle_bins.saturating_mul(o.range_bins) > MAX_CELLS || v.saturating_mul(nfft) > MAX_CELLS {
+            return bad(format!(
+                "{} angle × {} range bins (range FFT {nfft} × {v} antennas) is more than the {MAX_CELLS} cells a heatmap may have",
+                o.angle_bins, o.range_bins
+            ));
+        }
         if o.zero_near_range_bins > o.range_bins {
             return bad(format!("cannot zero {} of {} range bins", o.zero_near_range_bins, o.range_bins));
         }

@@ -58,7 +58,7 @@ pub fn encoder_recorded(map: &MapIndex) -> bool {
 }
 
 /// Builds a map: a new one, or an existing one extended with more entries.
-#[derive(Debug)]
+#[derive(Debug, Clone)]
 pub struct MapBuilder {
     map: MapIndex,
     added: usize,
@@ -151,7 +151,7 @@ impl Matcher {
 
     /// The `k` best matches of `descriptor`, nearest first, optionally only near a prior.
     pub fn query(&self, descriptor: &[f32], k: usize, prior: Option<PosePrior>) -> Result<Vec<PlaceMatch>, Error> {
-        let mut out = Vec::with_capacity(k);
+        let mut out = Vec::with_capacity(k.min(self.map.len()));
         self.query_into(descriptor, k, prior, &mut out)?;
         Ok(out)
     }
@@ -164,6 +164,9 @@ impl Matcher {
         prior: Option<PosePrior>,
         out: &mut Vec<PlaceMatch>,
     ) -> Result<(), Error> {
+        // More matches than entries cannot be returned; a huge `k` (from JavaScript, say) must
+        // not size the search's buffers.
+        let k = k.min(self.map.len());
         let matches = match prior {
             Some(p) => self.map.search_near(descriptor, k, p.pose, p.radius_m)?,
             None => self.map.search(descriptor, k)?,

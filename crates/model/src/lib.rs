@@ -155,6 +155,10 @@ impl Encoder {
         if angle_bins == 0 || range_bins == 0 {
             return bad(format!("input shape {:?}: A and R must be positive", input.shape));
         }
+        // A heatmap has at most 2^24 cells (the heatmap plan's bound); so does an encoder input.
+        if angle_bins.checked_mul(range_bins).is_none_or(|cells| cells > 1 << 24) {
+            return bad(format!("input shape {:?}: A × R is more than the 2^24 cells a heatmap may have", input.shape));
+        }
         let batched = match fixed(&dims[0]) {
             None => true,
             Some(1) => false,

@@ -475,8 +475,18 @@ impl MapBuilder {
             let c: Compact = from_js(kind, "kind (\"exact\" or { compact: dims })")?;
             IndexKind::Compact { dims: c.compact }
         };
-        let builder = self.inner.take().ok_or_else(|| js_error("finished", "this map builder was already finished"))?;
-        Ok(MapIndex { inner: builder.finish(kind).map_err(|e| convert::error(&e))? })
+        let builder =
+            self.inner.as_ref().ok_or_else(|| js_error("finished", "this map builder was already finished"))?;
+        // Compacting can fail (too few entries for the components asked): the builder is used up
+        // only once the map is made, so the entries are not lost.
+        let map = match kind {
+            IndexKind::Exact => self.inner.take().map(|b| b.finish(kind)),
+            IndexKind::Compact { .. } => Some(builder.clone().finish(kind)),
+        };
+        let map = map.ok_or_else(|| js_error("finished", "this map builder was already finished"))?;
+        let map = map.map_err(|e| convert::error(&e))?;
+        self.inner = None;
+        Ok(MapIndex { inner: map })
     }
 
     fn builder(&mut self) -> JsResult<&mut mmplace::MapBuilder> {

@@ -213,6 +213,28 @@ fn bad_input_arrives_as_exceptions_with_a_kind() {
     assert_exception(builder.add(&[0.0; 512], JsValue::UNDEFINED), "options", "place");
     let _ = builder.finish(JsValue::UNDEFINED).expect("an empty map");
     assert_exception(builder.finish(JsValue::UNDEFINED), "finished", "already");
+    // Inputs that would once have trapped: a huge k, buffers past 2^24 cells, a frame whose size
+    // wraps a 32-bit usize (4 RX · 8192 samples · 2 words · 32 chirps · 1024 loops · 2 bytes).
+    let map = MapIndex::from_bytes(MAP).expect("map");
+    let matcher = Matcher::new(&map, &encoder).expect("matcher");
+    let all: Array = matcher.query(&golden().descriptors[0], usize::MAX, JsValue::UNDEFINED).expect("query").into();
+    assert_eq!(all.length() as usize, map.length());
+    assert_exception(
+        Pipeline::heatmaps_only(
+            &config(),
+            options(r#"{"heatmap": {"angle_bins": 4096, "range_fft_size": 65536, "range_bins": 65536}}"#),
+        ),
+        "heatmap",
+        "cells",
+    );
+    let huge = b"channelCfg 15 1 0\nadcCfg 2 1\nprofileCfg 0 77 7 6 340 0 0 10 1 8192 25000 0 0 30\n\
+                 chirpCfg 0 31 0 0 0 0 0 1\nframeCfg 0 31 1024 0 12000 1 0\n";
+    assert_exception(RadarConfig::load(huge, None, JsValue::UNDEFINED), "config", "");
+    let mut b = MapBuilder::new(&encoder).expect("builder");
+    b.add(&golden().descriptors[0], options(r#"{"x_m": 0, "y_m": 0, "frame": 0, "sequence": "s"}"#)).expect("add");
+    assert!(b.finish(options(r#"{"compact": 8}"#)).is_err(), "one entry cannot teach 8 components");
+    assert_eq!(b.added(), 1, "a failed compact finish keeps the entries");
+    assert!(b.finish(JsValue::UNDEFINED).is_ok());
     // After all of that the module still works.
     assert_eq!(config().frame_bytes(), golden().frame_bytes);
 }

@@ -142,11 +142,22 @@ fn native_results_equal_the_golden_file() {
     assert_eq!(c.golden.uart_frames, g.uart_frames);
     assert_eq!(c.golden.uart_points, g.uart_points);
     assert_eq!(c.golden.match_entries, g.match_entries);
+    assert_eq!(
+        (c.golden.uart_resyncs, c.golden.uart_dropped_bytes, c.golden.uart_frame_number_gaps),
+        (g.uart_resyncs, g.uart_dropped_bytes, g.uart_frame_number_gaps)
+    );
+    for (got, want) in c.golden.match_distances.iter().flatten().zip(g.match_distances.iter().flatten()) {
+        assert!((got * got - want * want).abs() < 1e-5, "distance {got}, golden {want}");
+    }
+    assert_eq!(c.golden.descriptors.len(), g.descriptors.len());
     assert_heatmap_close("capture heatmap 0", &c.capture_heatmap0, &f32s(CAPTURE_HEATMAP0));
     assert_heatmap_close("UART heatmap 0", &c.uart_heatmap0, &f32s(UART_HEATMAP0));
     for (i, (got, want)) in c.golden.descriptors.iter().zip(&g.descriptors).enumerate() {
         assert_descriptor_close(&format!("descriptor {i}"), got, want);
     }
-    // The map file of the same descriptors: identical apart from rounding in the descriptors.
+    // The map file of the same descriptors: the same places, descriptors equal to rounding.
     assert_eq!(c.map.len(), MAP.len());
+    let (mine, golden_map) =
+        (mmplace::MapIndex::from_bytes(&c.map).expect("map"), mmplace::MapIndex::from_bytes(MAP).expect("golden map"));
+    assert_eq!(mine.places(), golden_map.places());
 }

@@ -317,8 +317,19 @@ impl RadarConfig {
         if !matches!(self.adc_bits, 12 | 14 | 16) {
             return bad(format!("{} ADC bits (must be 12, 14 or 16)", self.adc_bits));
         }
-        if self.frame_bytes() > 256 << 20 {
-            return bad(format!("a frame would take {} bytes, more than 256 MiB", self.frame_bytes()));
+        // In 64 bits: on wasm32 `usize` is 32 bits, and a wrapped product would pass this check.
+        let frame_bytes = [
+            self.num_rx(),
+            self.adc_samples,
+            self.adc_format.words_per_sample(),
+            self.chirps_per_loop(),
+            self.loops_per_frame,
+            2,
+        ]
+        .iter()
+        .fold(1u64, |acc, &f| acc.saturating_mul(f as u64));
+        if frame_bytes > 256 << 20 {
+            return bad(format!("a frame would take {frame_bytes} bytes, more than 256 MiB"));
         }
         if self.frame_period_s < self.active_frame_time_s() * (1.0 - 1e-9) {
             return bad(format!(
