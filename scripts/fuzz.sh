@@ -13,7 +13,7 @@ fi
 export PATH="$tools/bin:$PATH" RUSTC_BOOTSTRAP=1
 unset CARGO_TARGET_DIR # cargo-fuzz keeps its own target under fuzz/
 targets=("${@:2}")
-[ ${#targets[@]} -eq 0 ] && targets=(ti_cfg capture_reader udp_reassembly)
+[ ${#targets[@]} -eq 0 ] && targets=(ti_cfg capture_reader udp_reassembly uart_stream turntable_stream)
 for target in "${targets[@]}"; do
   echo "== fuzzing $target for ${seconds}s"
   corpus=(fuzz/corpus/$target)
@@ -21,6 +21,8 @@ for target in "${targets[@]}"; do
   [ -d fuzz/seeds/$target ] && corpus+=(fuzz/seeds/$target)
   # The real-world .cfg forms of the tests seed the reader's fuzzing too (read, never written).
   [ "$target" = ti_cfg ] && corpus+=(tests/fixtures/cfg)
+  # A recorded demo stream (frames, garbage, a gap) seeds the UART decoder's.
+  [ "$target" = uart_stream ] && corpus+=(tests/fixtures/browser)
   extra=()
   [ -f fuzz/$target.dict ] && extra+=(-dict=fuzz/$target.dict)
   cargo fuzz run "$target" "${corpus[@]}" -- -max_total_time="$seconds" -max_len=8192 "${extra[@]}"
