@@ -272,38 +272,12 @@ impl Pipeline {
     /// complete: `{ index, angleBins, rangeBins, heatmap: Float32Array, descriptor:
     /// Float32Array | null, matches: [...] }`.
     pub fn push(&mut self, bytes: &[u8]) -> JsResult<Array> {
-        let frames = Array::new();
-        let heatmaps = self.heatmaps;
-        let mut failed = None;
-        let result = self.inner.push(bytes, &mut |out| {
-            frame_to_js(&out, heatmaps)
-                .map(|f| {
-                    frames.push(&f);
-                })
-                .map_err(|e| {
-                    failed = Some(e);
-                    mmplace::Error::Io("converting a frame for JavaScript".into())
-                })
-        });
-        finish_result(result, failed, frames)
+        collect_frames(self.heatmaps, |sink| self.inner.push(bytes, sink))
     }
 
     /// End of input: frames still being assembled are returned; a partial one is counted.
     pub fn finish(&mut self) -> JsResult<Array> {
-        let frames = Array::new();
-        let heatmaps = self.heatmaps;
-        let mut failed = None;
-        let result = self.inner.finish(&mut |out| {
-            frame_to_js(&out, heatmaps)
-                .map(|f| {
-                    frames.push(&f);
-                })
-                .map_err(|e| {
-                    failed = Some(e);
-                    mmplace::Error::Io("converting a frame for JavaScript".into())
-                })
-        });
-        finish_result(result, failed, frames)
+        collect_frames(self.heatmaps, |sink| self.inner.finish(sink))
     }
 
     /// What the source has seen (frames, skipped bytes, resyncs, gaps…).
@@ -323,7 +297,24 @@ impl Pipeline {
     }
 }
 
-fn finish_result(result: Result<(), mmplace::Error>, failed: Option<JsValue>, frames: Array) -> JsResult<Array> {
+/// The frames `run` delivers to its sink, as JavaScript objects. A conversion that fails stops
+/// the run and is the exception; otherwise the pipeline's own error is.
+fn collect_frames(
+    heatmaps: bool,
+    run: impl FnOnce(&mut dyn FnMut(FrameOutput<'_>) -> Result<(), mmplace::Error>) -> Result<(), mmplace::Error>,
+) -> JsResult<Array> {
+    let frames = Array::new();
+    let mut failed = None;
+    let result = run(&mut |out| match frame_to_js(&out, heatmaps) {
+        Ok(f) => {
+            frames.push(&f);
+            Ok(())
+        }
+        Err(e) => {
+            failed = Some(e);
+            Err(mmplace::Error::Io("converting a frame for JavaScript".into()))
+        }
+    });
     match (result, failed) {
         (_, Some(js)) => Err(js),
         (Err(e), None) => Err(convert::error(&e)),
@@ -475,18 +466,17 @@ impl MapBuilder {
             let c: Compact = from_js(kind, "kind (\"exact\" or { compact: dims })")?;
             IndexKind::Compact { dims: c.compact }
         };
-        let builder =
-            self.inner.as_ref().ok_or_else(|| js_error("finished", "this map builder was already finished"))?;
-        // Compacting can fail (too few entries for the components asked): the builder is used up
-        // only once the map is made, so the entries are not lost.
-        let map = match kind {
-            IndexKind::Exact => self.inner.take().map(|b| b.finish(kind)),
-            IndexKind::Compact { .. } => Some(builder.clone().finish(kind)),
-        };
-        let map = map.ok_or_else(|| js_error("finished", "this map builder was already finished"))?;
-        let map = map.map_err(|e| convert::error(&e))?;
-        self.inner = None;
-        Ok(MapIndex { inner: map })
+        let builder = self.inner.take().ok_or_else(|| js_error("finished", "this map builder was already finished"))?;
+        // Compacting can fail (too few entries for the components asked): keep a copy to restore,
+        // so the entries are not lost (an exact finish cannot fail).
+        let kept = matches!(kind, IndexKind::Compact { .. }).then(|| builder.clone());
+        match builder.finish(kind) {
+            Ok(inner) => Ok(MapIndex { inner }),
+            Err(e) => {
+                self.inner = kept;
+                Err(convert::error(&e))
+            }
+        }
     }
 
     fn builder(&mut self) -> JsResult<&mut mmplace::MapBuilder> {
@@ -548,22 +538,14 @@ impl UartDecoder {
     /// TLV 1's detected points, `[{ x_m, y_m, z_m, doppler }]`, or null).
     pub fn push(&mut self, bytes: &[u8]) -> JsResult<Array> {
         let frames = Array::new();
-        self.inner.push(bytes, &mut |f| {
-            uart_frame_to_js(f).map(|v| {
-                frames.push(&v);
-            })
-        })?;
+        self.inner.push(bytes, &mut |f| uart_frame_to_js(f).map(|v| _ = frames.push(&v)))?;
         Ok(frames)
     }
 
     /// End of input: the last frame, if whole.
     pub fn finish(&mut self) -> JsResult<Array> {
         let frames = Array::new();
-        self.inner.finish(&mut |f| {
-            uart_frame_to_js(f).map(|v| {
-                frames.push(&v);
-            })
-        })?;
+        self.inner.finish(&mut |f| uart_frame_to_js(f).map(|v| _ = frames.push(&v)))?;
         Ok(frames)
     }
 

@@ -9,6 +9,8 @@ use anyhow::Result;
 use clap::{Args, Subcommand};
 use mmplace_model::Encoder;
 use mmplace_model::onnx_writer::{Architecture, encoder_onnx, random_weights};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 
 use crate::output::write_bytes;
 use crate::pipeline::load_encoder;
@@ -80,21 +82,10 @@ pub fn run(command: BenchCommand) -> Result<()> {
     }
 }
 
-/// A deterministic pseudo-random sequence (xorshift64*): bench inputs need no statistics, only
-/// the same bytes everywhere.
-struct Noise(u64);
-
-impl Noise {
-    fn next(&mut self) -> u64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
-    }
-    /// Bytes whose int16 words stay within ±2048 (a plausible IF level).
-    fn samples(&mut self, bytes: usize) -> Vec<u8> {
-        (0..bytes / 2).flat_map(|_| (((self.next() >> 40) % 4096) as i16 - 2048).to_le_bytes()).collect()
-    }
+/// Seeded bytes whose int16 words stay within ±2048 (a plausible IF level): bench inputs need no
+/// statistics, only the same bytes on every run.
+fn noise_samples(rng: &mut impl Rng, bytes: usize) -> Vec<u8> {
+    (0..bytes / 2).flat_map(|_| rng.random_range(-2048i16..2048).to_le_bytes()).collect()
 }
 
 /// The median, minimum and maximum of `values`.
@@ -111,13 +102,13 @@ fn run_pipeline(args: PipelineBenchArgs) -> Result<()> {
         None => mmplace::RadarConfig::awr1642_paper(),
     };
     let (encoder, label) = load_encoder(args.model.as_deref())?;
-    let mut noise = Noise(0x6d6d_706c_6163_6521);
-    let capture = noise.samples(config.frame_bytes() * args.frames);
+    let mut rng = ChaCha8Rng::seed_from_u64(1);
+    let capture = noise_samples(&mut rng, config.frame_bytes() * args.frames);
 
     let dim = encoder.contract().descriptor_dim;
     let mut builder = MapBuilder::new(&encoder, &label)?;
     for i in 0..args.map_entries {
-        let d: Vec<f32> = (0..dim).map(|_| (noise.next() >> 40) as f32 / (1u64 << 24) as f32 - 0.5).collect();
+        let d: Vec<f32> = (0..dim).map(|_| rng.random::<f32>() - 0.5).collect();
         let norm = d.iter().map(|x| x * x).sum::<f32>().sqrt();
         let d: Vec<f32> = d.iter().map(|x| x / norm).collect();
         let place = Place { pose: Pose::new(i as f64, 0.0, 0.0), frame: i as u32, sequence: "bench".into() };
@@ -127,7 +118,7 @@ fn run_pipeline(args: PipelineBenchArgs) -> Result<()> {
 
     // The UART stream of the same radar: TLV 4 of every range bin and virtual antenna.
     let range_bins = config.adc_samples.next_power_of_two();
-    let tlv4 = noise.samples(range_bins * config.num_virtual_antennas() * 4);
+    let tlv4 = noise_samples(&mut rng, range_bins * config.num_virtual_antennas() * 4);
     let uart: Vec<u8> = (0..args.frames.max(50) as u32)
         .flat_map(|n| mmplace_core::uart::encode_frame(0xA1642, 0x0305_0004, n + 1, &[(4, &tlv4)]))
         .collect();
