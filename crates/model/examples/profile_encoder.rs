@@ -1,6 +1,7 @@
 //! Where tract spends its time on the encoder: per-node times, batch 1, one thread, for the
-//! plan variants the encoder could build (symbolic batch, batch fixed at 1, and batch 1 with
-//! the ReLU + max-pool rewrite of `mmplace_model::pool`).
+//! plan variants the encoder could build (symbolic batch, batch fixed at 1, batch 1 with the
+//! ReLU + max-pool rewrite of `mmplace_model::pool`, and with the first block's conv fused into
+//! its pool by `mmplace_model::conv_pool`: what the encoder runs).
 //!
 //!   cargo run --release -p mmplace-model --example profile_encoder -- [default|paper] [--nodes]
 
@@ -19,19 +20,23 @@ fn main() -> TractResult<()> {
     let x: Vec<f32> = (0..8 * per).map(|i| (i % 97) as f32 / 97.0).collect();
     let reps = if paper { 20 } else { 300 };
     let mut reference: Option<Vec<f32>> = None;
-    for (label, batch, fuse) in [
-        ("symbolic batch", None, false),
-        ("batch 1", Some(1), false),
-        ("batch 1 + pool rewrite", Some(1), true),
-        ("batch 8 + pool rewrite", Some(8), true),
+    for (label, batch, pools, first_conv) in [
+        ("symbolic batch", None, false, false),
+        ("batch 1", Some(1), false, false),
+        ("batch 1 + pool rewrite", Some(1), true, false),
+        ("batch 8 + pool rewrite", Some(8), true, false),
+        ("batch 1 + pool + conv", Some(1), true, true),
     ] {
         let mut model = tract_onnx::onnx().model_for_read(&mut std::io::Cursor::new(&bytes))?;
         if let Some(n) = batch {
             model = model.with_input_fact(0, f32::fact([n, 1, arch.angle_bins, arch.range_bins]).into())?;
         }
         let mut typed = model.into_typed()?.into_decluttered()?;
-        if fuse {
+        if pools {
             mmplace_model::pool::fuse_relu_max_pools(&mut typed)?;
+        }
+        if first_conv {
+            mmplace_model::conv_pool::fuse_single_channel_conv_pools(&mut typed)?;
         }
         let plan = typed.into_optimized()?.into_runnable()?;
         let n = batch.unwrap_or(1);

@@ -8,8 +8,10 @@
 //! A, R and D are read from the model, so a user's own export (PyTorch, burn, …) with that
 //! contract loads and runs unchanged. One optimised plan is built per model and reused: at
 //! batch 1 (a batch runs frame by frame), with its max-pools (and the ReLUs before them)
-//! replaced by the faster fused pool of [`pool`].
+//! replaced by the faster fused pool of [`pool`], and a first conv with one input channel fused
+//! into that pool ([`conv_pool`]).
 
+pub mod conv_pool;
 pub mod onnx_writer;
 pub mod pool;
 
@@ -124,10 +126,15 @@ impl Encoder {
             typed
         };
         let decluttered = single.into_decluttered().map_err(load_err)?;
-        // The pool rewrite is a speed-up only: should it fail on some unusual graph, run the
-        // model as tract planned it.
+        // The rewrites are speed-ups only: should one fail on some unusual graph, run the model
+        // as tract planned it (or with the pools alone).
         let mut rewritten = decluttered.clone();
-        let single = if pool::fuse_relu_max_pools(&mut rewritten).is_ok() { rewritten } else { decluttered };
+        let single = if pool::fuse_relu_max_pools(&mut rewritten).is_ok() {
+            let mut fused = rewritten.clone();
+            if conv_pool::fuse_single_channel_conv_pools(&mut fused).is_ok() { fused } else { rewritten }
+        } else {
+            decluttered
+        };
         let plan = single.into_optimized().map_err(load_err)?.into_runnable().map_err(load_err)?;
         let encoder = Encoder { plan, contract, identity: EncoderIdentity::of_onnx(bytes) };
         encoder.check_normalised()?;
