@@ -55,7 +55,7 @@ export class MmplaceClient {
   static create(options?: { workerUrl?: string | URL; wasmUrl?: string | URL }): Promise<MmplaceClient>;
   restarts: number;
   onrestart: ((message: string) => void) | null;
-  ready(): Promise<{ version: string; testHooks: boolean }>;
+  ready(): Promise<{ version: string; relaxedSimd?: boolean; testHooks: boolean }>;
   call(op: string, args?: Record<string, unknown>, transfer?: Transferable[]): Promise<unknown>;
   close(): void;
   loadConfig(bytes: Uint8Array, fileName?: string, overrides?: { iqOrder?: 'i-first' | 'q-first'; lanes?: 2 | 4 }): Promise<ConfigHandle>;

@@ -33,7 +33,8 @@ export class MmplaceClient {
     return client;
   }
 
-  /** Resolves with `{ version, testHooks }` once the module is instantiated. */
+  /** Resolves with `{ version, relaxedSimd, testHooks }` once the module is instantiated (`relaxedSimd`:
+   * which build the worker loaded; undefined when a `wasm` URL was given). */
   ready() {
     if (!this.#ready) this.#ready = this.#start();
     return this.#ready;

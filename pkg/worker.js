@@ -2,7 +2,7 @@
 // cross postMessage, so the worker keeps them under numeric handles. A trap (a panic, or memory
 // exhausted) leaves the instance unusable: the worker says so and closes, and the client starts a
 // fresh one.
-import init, * as mm from './mmplace_wasm.js';
+import init, * as mm from './mmplace.js';
 
 const objects = new Map();
 let nextHandle = 1;
@@ -27,7 +27,7 @@ const ops = {
     // Handles never repeat across restarts, so a handle from a dead worker is refused.
     nextHandle = handleBase ?? 1;
     await init(wasm === undefined ? undefined : { module_or_path: wasm });
-    return { version: mm.version(), testHooks: typeof mm.__panicForTests === 'function' };
+    return { version: mm.version(), relaxedSimd: wasm === undefined ? mm.relaxedSimd : undefined, testHooks: typeof mm.__panicForTests === 'function' };
   },
   loadConfig({ bytes, fileName, overrides }) {
     const c = mm.RadarConfig.load(bytes, fileName, overrides);

@@ -30,6 +30,9 @@ done
 cargo check --locked -p mmplace-cli --no-default-features --target wasm32-wasip1
 # The browser package's own code, lints included (its browser tests exist only for wasm).
 cargo clippy --locked -p mmplace-wasm --target wasm32-unknown-unknown --all-targets -- -D warnings
+# The encoder's relaxed-SIMD code path (the package's second build, scripts/build-wasm.sh).
+CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUSTFLAGS="$CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUSTFLAGS -C target-feature=+relaxed-simd" \
+  cargo clippy --locked -p mmplace-model --target wasm32-unknown-unknown --target-dir "$CARGO_TARGET_DIR/relaxed-simd" -- -D warnings
 
 step "browser: the package in headless chromium"
 # wasm-bindgen-test suite (same numbers as native, errors as exceptions), then Worker recovery

@@ -1,7 +1,8 @@
 // Browser benchmarks, each beside the native figure from the same machine and run:
 // - IF capture → heatmap → descriptor → match per frame, one thread (the shipped encoder);
-// - the encoder alone: tract in wasm vs onnxruntime-web (wasm SIMD, one thread) on the very same
-//   ONNX files (the default and the paper architecture, random weights) vs native tract;
+// - the encoder alone: tract in wasm (both builds: relaxed SIMD, which chromium loads, and plain
+//   SIMD128, which Safari would) vs onnxruntime-web (wasm SIMD, one thread) on the very same ONNX
+//   files (the default and the paper architecture, random weights) vs native tract;
 // - the UART decoder's throughput; the module's instantiation time.
 // Run: bash scripts/bench-browser.sh (builds pkg/ and the CLI first).
 import { execFileSync } from 'node:child_process';
@@ -36,9 +37,13 @@ try {
     const out = {};
 
     let t = performance.now();
-    const mm = await import('/pkg/mmplace_wasm.js');
+    const mm = await import('/pkg/mmplace.js');
     await mm.default();
     out.instantiate_ms = performance.now() - t;
+    out.relaxed_simd = mm.relaxedSimd;
+    // The plain SIMD128 build as a second instance (the glue under another URL).
+    const simd = await import('/pkg/mmplace_wasm.js?build=simd');
+    await simd.default({ module_or_path: '/pkg/mmplace_wasm_bg.wasm' });
 
     const config = mm.RadarConfig.load(await bytes('/work/bench.json'), 'bench.json');
     const encoder = mm.Encoder.shipped();
@@ -89,19 +94,27 @@ try {
     for (const name of ['default_32x512', 'paper_64x768']) {
       const onnx = await bytes(`/work/${name}.onnx`);
       const tract = mm.Encoder.fromOnnx(onnx, `${name}.onnx`);
+      const tractSimd = simd.Encoder.fromOnnx(onnx, `${name}.onnx`);
       const [a, r] = [tract.angleBins, tract.rangeBins];
       const x = new Float32Array(a * r).map((_, i) => (i % 97) / 97);
-      const time = async (fn) => {
-        const end = performance.now() + 200;
-        while (performance.now() < end) await fn();
-        const ms = [];
-        for (let k = 0; k < runs; k++) {
-          const t0 = performance.now();
-          let n = 0;
-          do { await fn(); n++; } while (performance.now() - t0 < 1000);
-          ms.push((performance.now() - t0) / n);
+      // The runtimes take turns, one second each per round, so that a slow spell on this shared
+      // machine hits all of them rather than one.
+      const timeAll = async (fns) => {
+        // Warm-up long enough for V8 to finish optimising the kernels of each (2 s).
+        for (const fn of Object.values(fns)) {
+          const end = performance.now() + 2000;
+          while (performance.now() < end) await fn();
         }
-        return median(ms);
+        const ms = Object.fromEntries(Object.keys(fns).map((k) => [k, []]));
+        for (let k = 0; k < runs; k++) {
+          for (const [name, fn] of Object.entries(fns)) {
+            const t0 = performance.now();
+            let n = 0;
+            do { await fn(); n++; } while (performance.now() - t0 < 1000);
+            ms[name].push((performance.now() - t0) / n);
+          }
+        }
+        return ms;
       };
       const session = await ort.InferenceSession.create(onnx, { executionProviders: ['wasm'], graphOptimizationLevel: 'all' });
       const feeds = { [session.inputNames[0]]: new ort.Tensor('float32', x, [1, 1, a, r]) };
@@ -110,7 +123,16 @@ try {
       const dort = (await session.run(feeds))[session.outputNames[0]].data;
       let diff = 0;
       for (let k = 0; k < dt.length; k++) diff = Math.max(diff, Math.abs(dt[k] - dort[k]));
-      out.encoders[name] = { tract_ms: await time(() => tract.embed(x)), ort_ms: await time(() => session.run(feeds)), max_abs_diff: diff };
+      const ms = await timeAll({ tract: () => tract.embed(x), ort: () => session.run(feeds), tractSimd: () => tractSimd.embed(x) });
+      // Per round, tract's time over onnxruntime-web's (the two ran back to back).
+      const ratio = ms.tract.map((t, k) => t / ms.ort[k]);
+      out.encoders[name] = {
+        tract_ms: median(ms.tract),
+        ort_ms: median(ms.ort),
+        tract_simd_ms: median(ms.tractSimd),
+        ratio: median(ratio),
+        max_abs_diff: diff,
+      };
     }
     return out;
   }, { runs, mapEntries: native.map_entries, framesPerRun: native.frames_per_run });
@@ -131,6 +153,6 @@ console.log(`IF → heatmap only:                    browser ${f(result.heatmap_
 console.log(`UART decoder:                         browser ${f(result.uart_mb_per_s, 0)} MB/s, native ${f(native.uart_mb_per_s, 0)} MB/s`);
 for (const n of nativeEncoders) {
   const b = result.encoders[n.model];
-  console.log(`encoder ${n.model}: tract/wasm ${f(b.tract_ms, 2)} ms, onnxruntime-web ${f(b.ort_ms, 2)} ms, native tract ${n.median_ms.toFixed(2)} ms; |tract − ort| ≤ ${b.max_abs_diff.toExponential(1)}`);
+  console.log(`encoder ${n.model}: tract/wasm ${f(b.tract_ms, 2)} ms (${result.relaxed_simd ? 'relaxed-SIMD build' : 'SIMD128 build'}; SIMD128 build ${f(b.tract_simd_ms, 2)} ms), onnxruntime-web ${f(b.ort_ms, 2)} ms, native tract ${n.median_ms.toFixed(2)} ms; tract/ort per round ${f(b.ratio, 3)}; |tract − ort| ≤ ${b.max_abs_diff.toExponential(1)}`);
 }
 fs.rmSync(work, { recursive: true, force: true });

@@ -12,7 +12,7 @@ const { server, origin } = await serve({ '/': path.join(root, 'tests/browser/pag
 const { browser, page } = await openPage(origin);
 const cdp = await page.context().newCDPSession(page);
 await page.evaluate(async (file) => {
-  const mm = await import('/pkg/mmplace_wasm.js');
+  const mm = await import('/pkg/mmplace.js');
   await mm.default();
   const bytes = new Uint8Array(await (await fetch(`/model/${file}`)).arrayBuffer());
   window.encoder = mm.Encoder.fromOnnx(bytes, file);

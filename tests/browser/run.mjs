@@ -3,6 +3,8 @@
 //   as MmplaceError with a kind;
 // - map files interoperate: a map built in the browser answers `mmplace query` as the browser
 //   does, and a map built by `mmplace index build` loads and answers in the browser.
+// - both builds of the module (SIMD128, and relaxed SIMD) give the native golden descriptors,
+//   and the package entry picks the relaxed one where the engine has it;
 // Run: node tests/browser/run.mjs --pkg DIR (built with --test-hooks) --cli PATH/TO/mmplace
 import assert from 'node:assert/strict';
 import { execFileSync } from 'node:child_process';
@@ -95,6 +97,39 @@ const browserMap = path.join(work, 'browser.map');
 const capture = path.join(fixtures, 'browser/paper_targets.bin');
 const cfg = path.join(fixtures, 'browser/paper_targets.cfg');
 let browserQuery;
+
+await test('both module builds give the native golden descriptors; the entry picks relaxed SIMD here', async () => {
+  const golden = JSON.parse(fs.readFileSync(path.join(fixtures, 'browser/golden.json'), 'utf8'));
+  const r = await page.evaluate(async () => {
+    const bytes = async (u) => new Uint8Array(await (await fetch(u)).arrayBuffer());
+    const entry = await import('/pkg/mmplace.js');
+    await entry.default();
+    const builds = { default: entry };
+    // The glue under another URL is another module instance, started on the other build.
+    for (const [name, wasm] of [['simd', 'mmplace_wasm_bg.wasm'], ['relaxed', 'mmplace_wasm_relaxed_bg.wasm']]) {
+      const mm = await import(`/pkg/mmplace_wasm.js?build=${name}`);
+      await mm.default({ module_or_path: `/pkg/${wasm}` });
+      builds[name] = mm;
+    }
+    const cfg = await bytes('/fixtures/browser/paper_targets.cfg');
+    const capture = await bytes('/fixtures/browser/paper_targets.bin');
+    const descriptors = {};
+    for (const [name, mm] of Object.entries(builds)) {
+      const pipeline = new mm.Pipeline(mm.RadarConfig.load(cfg, 'paper_targets.cfg'), mm.Encoder.shipped(), { heatmaps: false });
+      descriptors[name] = pipeline.push(capture).map((f) => Array.from(f.descriptor));
+    }
+    return { relaxedSimd: entry.relaxedSimd, wasmUrl: String(entry.wasmUrl), descriptors };
+  });
+  assert.equal(r.relaxedSimd, true, 'chromium has relaxed SIMD');
+  assert.match(r.wasmUrl, /\/pkg\/mmplace_wasm_relaxed_bg\.wasm$/);
+  for (const [name, ds] of Object.entries(r.descriptors)) {
+    assert.equal(ds.length, golden.descriptors.length, name);
+    for (const [i, d] of ds.entries()) {
+      const worst = d.reduce((m, v, k) => Math.max(m, Math.abs(v - golden.descriptors[i][k])), 0);
+      assert.ok(worst < 1e-5, `${name} build, descriptor ${i}: max |Δ| vs native ${worst}`);
+    }
+  }
+});
 
 await test('a map built in the browser answers mmplace query as it does in the browser', async () => {
   const r = await page.evaluate(async (places) => {

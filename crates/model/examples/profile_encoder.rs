@@ -36,7 +36,7 @@ fn main() -> TractResult<()> {
             mmplace_model::pool::fuse_relu_max_pools(&mut typed)?;
         }
         if first_conv {
-            mmplace_model::conv_pool::fuse_single_channel_conv_pools(&mut typed)?;
+            mmplace_model::conv_pool::fuse_conv_relu_pools(&mut typed, usize::MAX)?;
         }
         let plan = typed.into_optimized()?.into_runnable()?;
         let n = batch.unwrap_or(1);

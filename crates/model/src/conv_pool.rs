@@ -1,17 +1,19 @@
-//! A direct convolution for the encoder's first block: one input channel → C channels, with the
-//! ReLU and block max-pool that follow it fused in.
+//! A direct convolution for the encoder's conv blocks, with the ReLU and block max-pool that
+//! follow each conv fused in: the encoder's kernel in the browser.
 //!
-//! Why: with a single input channel tract lowers the convolution to a GEMM only kh·kw = 9 deep,
-//! so its 8×8 kernel spends its time storing the whole conv output (C × A × R floats: 12.6 MB on
-//! the paper's 64 × 768 input with 64 channels) which the pool then reads back. Computing each
-//! pooled cell straight from the (padded) input keeps everything in L1 and writes only the pooled
-//! output, a 1/(ph·pw) of it. On the paper's first block in headless chromium this was the one
-//! layer where tract lagged onnxruntime-web most (about 11 vs 7 ms).
+//! Why: tract lowers a conv to im2col + its 8×8 GEMM tile. In wasm that tile needs 16
+//! accumulators, more than x86's 16 vector registers hold beside its operands, and 85 % of the
+//! paper encoder's time went to it; the first block (one input channel, a GEMM only 9 deep)
+//! mostly stored a 12.6 MB conv output that the pool then read back. Here a tile is 4 output
+//! channels × 8 columns (8 accumulators), the input is read straight from zero-padded planes (no
+//! im2col), each conv row goes straight into the pool's running max, and only the pooled output
+//! is written. Built with relaxed SIMD, every multiply-add is one `f32x4.relaxed_madd`.
 //!
 //! The pooled value is max(floor, max over the block of (bias + Σ w·x)): the same as ReLU with
 //! threshold `floor` and then the pool of [`crate::pool::BlockMaxPool`] (a NaN never wins).
-//! [`fuse_single_channel_conv_pools`] rewrites a model in place after
-//! [`crate::pool::fuse_relu_max_pools`]; any conv that does not fit is left to tract.
+//! [`fuse_conv_relu_pools`] rewrites a model in place after [`crate::pool::fuse_relu_max_pools`];
+//! any conv that does not fit is left to tract. Which convs the encoder fuses is
+//! [`FUSED_INPUT_CHANNELS`], by build.
 
 use std::sync::Arc;
 
@@ -25,12 +27,32 @@ use wide::f32x4;
 
 use crate::pool::BlockMaxPool;
 
-/// Columns computed together: two 4-lane vectors.
-const LANES: usize = 8;
+/// The convs the encoder fuses, by their input channels, as measured in headless chromium
+/// (`node tests/browser/bench.mjs`) and natively (`examples/profile_encoder.rs`):
+/// - wasm with relaxed SIMD: all of them (paper encoder 50 vs 57 ms with tract's GEMM);
+/// - wasm SIMD128 (no fused multiply-add): the single-channel first block only (a multiply and an
+///   add per step make this tile slower than tract's on the deeper blocks: 72 vs 67 ms);
+/// - natively: none (tract's AVX2/AVX-512 FMA kernels are faster than these 4-lane loops).
+pub const FUSED_INPUT_CHANNELS: Option<usize> = if cfg!(all(target_arch = "wasm32", target_feature = "relaxed-simd")) {
+    Some(usize::MAX)
+} else if cfg!(target_arch = "wasm32") {
+    Some(1)
+} else {
+    None
+};
 
-/// The geometry of a single-channel conv (stride 1, no dilation) followed by a block max-pool.
+/// Output channels per tile.
+const MR: usize = 4;
+/// Columns per tile: two 4-lane vectors. With MR = 4 that is 8 accumulators, which with the two
+/// input vectors and a weight leave spare registers even on x86's 16 (tract's 8×8 tile needs 16
+/// accumulators alone and spills in wasm).
+const NR: usize = 8;
+
+/// The geometry of a conv (stride 1, no dilation, one group) followed by a block max-pool.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct ConvPoolShape {
+    /// Input channels.
+    pub input_channels: usize,
     /// Input plane height and width.
     pub input: (usize, usize),
     /// Conv kernel height and width.
@@ -61,33 +83,125 @@ impl ConvPoolShape {
     }
 }
 
-/// Conv (1 → C channels) + bias, then max(floor, ·) and block max-pool, in one op.
+/// Conv (Cin → C channels) + bias, then max(floor, ·) and block max-pool, in one op.
 #[derive(Debug, Clone, PartialEq)]
-pub struct SingleChannelConvPool {
+pub struct ConvReluPool {
     /// The geometry.
     pub shape: ConvPoolShape,
-    /// Weights `[C, kh, kw]`, row-major.
-    pub weights: Arc<[f32]>,
     /// One bias per output channel.
     pub bias: Arc<[f32]>,
     /// Lower clamp (the ReLU threshold; `f32::NEG_INFINITY` for none).
     pub floor: f32,
+    /// The weights per tile of MR output channels: `[C/MR][Cin][kh][kw][MR]`, zero-filled past C.
+    packed: Arc<[f32]>,
 }
 
-impl Eq for SingleChannelConvPool {}
+impl Eq for ConvReluPool {}
 
-impl Op for SingleChannelConvPool {
+impl ConvReluPool {
+    /// The op for OIHW `weights` (`[C, Cin, kh, kw]`) and one bias per output channel; `None`
+    /// when the sizes do not add up or the geometry is empty.
+    pub fn new(shape: ConvPoolShape, weights: &[f32], bias: &[f32], floor: f32) -> Option<Self> {
+        let (kh, kw) = shape.kernel;
+        let (oh, ow) = shape.output()?;
+        let per_channel = shape.input_channels.checked_mul(kh)?.checked_mul(kw)?;
+        if bias.is_empty() || per_channel == 0 || oh == 0 || ow == 0 || weights.len() != bias.len() * per_channel {
+            return None;
+        }
+        let blocks = bias.len().div_ceil(MR);
+        let mut packed = vec![0f32; blocks * per_channel * MR];
+        for (c, filter) in weights.chunks_exact(per_channel).enumerate() {
+            let (block, lane) = (c / MR, c % MR);
+            for (k, &v) in filter.iter().enumerate() {
+                packed[(block * per_channel + k) * MR + lane] = v;
+            }
+        }
+        Some(ConvReluPool { shape, bias: bias.into(), floor, packed: packed.into() })
+    }
+
+    /// Run on `n` samples laid end to end (`Cin·h·w` values each): `C·oh·ow` values per sample,
+    /// channel-major. `None` when `input` is not a whole number of samples.
+    pub fn run(&self, input: &[f32]) -> Option<Vec<f32>> {
+        let s = &self.shape;
+        let (cin, (h, w), (kh, kw), (ph, pw)) = (s.input_channels, s.input, s.kernel, s.pool);
+        let (oh, ow) = s.output()?;
+        let channels = self.bias.len();
+        let sample_len = cin.checked_mul(h)?.checked_mul(w)?;
+        if sample_len == 0 || !input.len().is_multiple_of(sample_len) {
+            return None;
+        }
+        let [top, left, ..] = s.padding;
+        // Columns the pool uses, rounded up to whole tiles; the padded copy is wide enough for
+        // every tile's loads (the extra columns are zeros and their results are never read), and
+        // only as tall as the pooled rows need.
+        let tiles = (ow * pw).div_ceil(NR);
+        let padded_width = (tiles * NR + kw - 1).max(w + left);
+        let padded_height = oh * ph + kh - 1;
+        let padded_plane = padded_height * padded_width;
+        let mut padded = vec![0f32; cin * padded_plane];
+        let mut row_max = vec![0f32; MR * tiles * NR];
+        let per_block = cin * kh * kw * MR;
+        let mut out = vec![0f32; input.len() / sample_len * channels * oh * ow];
+        for (sample, out) in input.chunks_exact(sample_len).zip(out.chunks_exact_mut(channels * oh * ow)) {
+            for (plane, padded) in sample.chunks_exact(h * w).zip(padded.chunks_exact_mut(padded_plane)) {
+                for (y, row) in plane.chunks_exact(w).enumerate().take(padded_height.saturating_sub(top)) {
+                    padded[(top + y) * padded_width + left..][..w].copy_from_slice(row);
+                }
+            }
+            for (block, weights) in self.packed.chunks_exact(per_block).enumerate() {
+                let mut bias = [0f32; MR];
+                for (j, b) in bias.iter_mut().enumerate() {
+                    *b = self.bias.get(block * MR + j).copied().unwrap_or(0.0);
+                }
+                for i in 0..oh {
+                    for r in i * ph..(i + 1) * ph {
+                        for t in 0..tiles {
+                            let origin = r * padded_width + t * NR;
+                            // Fixed kernel sizes let the compiler unroll the taps.
+                            let acc = match (kh, kw) {
+                                (3, 3) => tile(&padded, padded_plane, padded_width, origin, weights, cin, 3, 3, bias),
+                                _ => tile(&padded, padded_plane, padded_width, origin, weights, cin, kh, kw, bias),
+                            };
+                            // acc > best ? acc : best over the block's rows (from the floor): a
+                            // NaN never wins, as in the pool this replaces.
+                            for (j, acc) in acc.iter().enumerate() {
+                                for (v, &a) in acc.iter().enumerate() {
+                                    let slot = &mut row_max[(j * tiles + t) * NR + v * 4..][..4];
+                                    let best = if r == i * ph { f32x4::splat(self.floor) } else { load(slot, 0) };
+                                    slot.copy_from_slice(&a.simd_gt(best).select(a, best).to_array());
+                                }
+                            }
+                        }
+                    }
+                    for j in 0..MR.min(channels - block * MR) {
+                        let c = block * MR + j;
+                        let dst = &mut out[(c * oh + i) * ow..][..ow];
+                        let src = &row_max[j * tiles * NR..][..ow * pw];
+                        for (d, cells) in dst.iter_mut().zip(src.chunks_exact(pw)) {
+                            *d = cells.iter().fold(self.floor, |m, &v| if v > m { v } else { m });
+                        }
+                    }
+                }
+            }
+        }
+        Some(out)
+    }
+}
+
+impl Op for ConvReluPool {
     fn name(&self) -> StaticName {
-        "SingleChannelConvPool".into()
+        "ConvReluPool".into()
     }
 
     fn info(&self) -> TractResult<Vec<String>> {
+        let s = &self.shape;
         Ok(vec![format!(
-            "1 → {} channels, kernel {:?}, padding {:?}, pool {:?}, floor {}",
+            "{} → {} channels, kernel {:?}, padding {:?}, pool {:?}, floor {}",
+            s.input_channels,
             self.bias.len(),
-            self.shape.kernel,
-            self.shape.padding,
-            self.shape.pool,
+            s.kernel,
+            s.padding,
+            s.pool,
             self.floor
         )])
     }
@@ -95,133 +209,97 @@ impl Op for SingleChannelConvPool {
     op_as_typed_op!();
 }
 
-impl EvalOp for SingleChannelConvPool {
+impl EvalOp for ConvReluPool {
     op_out_of_plan!();
 
     fn eval(&self, _ctx: &EvalContext, inputs: TVec<TValue>) -> TractResult<TVec<TValue>> {
         let input = args_1!(inputs);
         let dims = input.shape();
+        let s = &self.shape;
         ensure!(
-            dims.len() == 4 && dims[1] == 1 && (dims[2], dims[3]) == self.shape.input,
-            "SingleChannelConvPool wants [N, 1, {}, {}], got {dims:?}",
-            self.shape.input.0,
-            self.shape.input.1
+            dims.len() == 4 && dims[1] == s.input_channels && (dims[2], dims[3]) == s.input,
+            "ConvReluPool wants [N, {}, {}, {}], got {dims:?}",
+            s.input_channels,
+            s.input.0,
+            s.input.1
         );
         let values = input.try_as_plain_ram()?.as_slice::<f32>()?;
-        let out = conv_relu_pool(values, &self.shape, &self.weights, &self.bias, self.floor)
-            .with_context(|| format!("SingleChannelConvPool: {} values for shape {dims:?}", values.len()))?;
-        let (oh, ow) = self.shape.output().context("SingleChannelConvPool: empty geometry")?;
+        let out =
+            self.run(values).with_context(|| format!("ConvReluPool: {} values for shape {dims:?}", values.len()))?;
+        let (oh, ow) = s.output().context("ConvReluPool: empty geometry")?;
         Ok(tvec!(Tensor::from_shape(&[dims[0], self.bias.len(), oh, ow], &out)?.into_tvalue()))
     }
 }
 
-impl TypedOp for SingleChannelConvPool {
+impl TypedOp for ConvReluPool {
     fn output_facts(&self, inputs: &[&TypedFact]) -> TractResult<TVec<TypedFact>> {
         let fact = inputs[0];
-        ensure!(fact.datum_type == f32::datum_type() && fact.rank() == 4, "SingleChannelConvPool takes NCHW f32");
-        let (oh, ow) = self.shape.output().context("SingleChannelConvPool: empty geometry")?;
+        ensure!(fact.datum_type == f32::datum_type() && fact.rank() == 4, "ConvReluPool takes NCHW f32");
+        let (oh, ow) = self.shape.output().context("ConvReluPool: empty geometry")?;
         Ok(tvec!(f32::fact([fact.shape.dims()[0].clone(), self.bias.len().to_dim(), oh.to_dim(), ow.to_dim()])))
     }
 
     as_op!();
 }
 
-/// The fused op on `planes` single-channel input planes laid end to end: `C·oh·ow` values per
-/// plane, channel-major. `None` when the sizes do not add up (input not a whole number of planes,
-/// weights not `C·kh·kw`, empty geometry).
-pub fn conv_relu_pool(
-    input: &[f32],
-    shape: &ConvPoolShape,
-    weights: &[f32],
-    bias: &[f32],
-    floor: f32,
-) -> Option<Vec<f32>> {
-    let (h, w) = shape.input;
-    let (kh, kw) = shape.kernel;
-    let (ph, pw) = shape.pool;
-    let (oh, ow) = shape.output()?;
-    let channels = bias.len();
-    let plane_len = h.checked_mul(w)?;
-    if weights.len() != channels.checked_mul(kh * kw)? || plane_len == 0 || !input.len().is_multiple_of(plane_len) {
-        return None;
-    }
-    let [top, left, ..] = shape.padding;
-    // Columns the pool uses, rounded up to whole chunks; the padded copy is wide enough for every
-    // chunk's loads (the extra columns are zeros and their results are never read).
-    let chunks = (ow * pw).div_ceil(LANES);
-    let padded_width = (chunks * LANES + kw - 1).max(w + left);
-    let padded_height = oh * ph + kh - 1;
-    let mut padded = vec![0f32; padded_height * padded_width];
-    let mut pooled_row = vec![0f32; chunks * LANES];
-    let mut out = Vec::with_capacity(input.len() / plane_len * channels * oh * ow);
-    for plane in input.chunks_exact(plane_len) {
-        // Rows below what the pool uses are never read; copy only those that are.
-        for (y, row) in plane.chunks_exact(w).enumerate().take(padded_height.saturating_sub(top)) {
-            padded[(top + y) * padded_width + left..][..w].copy_from_slice(row);
-        }
-        for (taps, &b) in weights.chunks_exact(kh * kw).zip(bias) {
-            for i in 0..oh {
-                // Fixed kernel sizes let the compiler unroll the taps.
-                match (kh, kw) {
-                    (3, 3) => pool_row(&padded, padded_width, taps, b, floor, i * ph, 3, 3, ph, &mut pooled_row),
-                    _ => pool_row(&padded, padded_width, taps, b, floor, i * ph, kh, kw, ph, &mut pooled_row),
-                }
-                out.extend(
-                    pooled_row[..ow * pw]
-                        .chunks_exact(pw)
-                        .map(|block| block.iter().fold(floor, |m, &v| if v > m { v } else { m })),
-                );
-            }
-        }
-    }
-    Some(out)
+#[inline(always)]
+fn load(values: &[f32], at: usize) -> f32x4 {
+    f32x4::new(values[at..at + 4].try_into().unwrap_or_default())
 }
 
-/// One pooled row before the horizontal max: for every column, the max over the `ph` conv rows
-/// from `first_row` of bias + Σ taps·input, clamped below at `floor`. Two explicit 4-lane
-/// vectors per chunk: the compiler vectorised the plain loops only in part for wasm.
+/// `a·b + c`: one fused multiply-add where the build has relaxed SIMD, else a multiply and an add.
+#[inline(always)]
+fn madd(a: f32x4, b: f32x4, c: f32x4) -> f32x4 {
+    #[cfg(all(target_arch = "wasm32", target_feature = "relaxed-simd"))]
+    {
+        use core::arch::wasm32::{f32x4_relaxed_madd, v128};
+        bytemuck::cast(f32x4_relaxed_madd(bytemuck::cast::<f32x4, v128>(a), bytemuck::cast(b), bytemuck::cast(c)))
+    }
+    #[cfg(not(all(target_arch = "wasm32", target_feature = "relaxed-simd")))]
+    {
+        a * b + c
+    }
+}
+
+/// One tile: MR output channels × NR columns of conv row `origin / padded_width`, bias included:
+/// Σ over input channels and taps of weight × input, the input read straight from the padded
+/// planes (no im2col copy).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn pool_row(
+fn tile(
     padded: &[f32],
+    padded_plane: usize,
     padded_width: usize,
-    taps: &[f32],
-    bias: f32,
-    floor: f32,
-    first_row: usize,
+    origin: usize,
+    weights: &[f32],
+    cin: usize,
     kh: usize,
     kw: usize,
-    ph: usize,
-    pooled_row: &mut [f32],
-) {
-    let load = |row: &[f32], at: usize| f32x4::new(row[at..at + 4].try_into().unwrap_or_default());
-    for (chunk, best) in pooled_row.chunks_exact_mut(LANES).enumerate() {
-        let x0 = chunk * LANES;
-        let mut m = [f32x4::splat(floor); 2];
-        for r in first_row..first_row + ph {
-            let mut acc = [f32x4::splat(bias); 2];
-            for dy in 0..kh {
-                let row = &padded[(r + dy) * padded_width + x0..][..LANES + kw - 1];
-                for dx in 0..kw {
-                    let t = f32x4::splat(taps[dy * kw + dx]);
-                    acc[0] += load(row, dx) * t;
-                    acc[1] += load(row, dx + 4) * t;
+    bias: [f32; MR],
+) -> [[f32x4; 2]; MR] {
+    let mut acc = bias.map(|b| [f32x4::splat(b); 2]);
+    let mut taps = weights.chunks_exact(MR);
+    for ci in 0..cin {
+        for dy in 0..kh {
+            let row = &padded[ci * padded_plane + origin + dy * padded_width..][..NR + kw - 1];
+            for dx in 0..kw {
+                let (x0, x1) = (load(row, dx), load(row, dx + 4));
+                let Some(tap) = taps.next() else { return acc };
+                for (acc, &wj) in acc.iter_mut().zip(tap) {
+                    let wj = f32x4::splat(wj);
+                    acc[0] = madd(wj, x0, acc[0]);
+                    acc[1] = madd(wj, x1, acc[1]);
                 }
             }
-            // acc > m ? acc : m: a NaN never wins, as in the pool it replaces.
-            for (m, acc) in m.iter_mut().zip(acc) {
-                *m = acc.simd_gt(*m).select(acc, *m);
-            }
         }
-        best[..4].copy_from_slice(&m[0].to_array());
-        best[4..].copy_from_slice(&m[1].to_array());
     }
+    acc
 }
 
-/// Fold every single-channel Conv that only feeds a [`BlockMaxPool`] into a
-/// [`SingleChannelConvPool`]; returns how many were. Run after
+/// Fold every Conv with at most `max_input_channels` input channels that only feeds a
+/// [`BlockMaxPool`] into a [`ConvReluPool`]; returns how many were. Run after
 /// [`crate::pool::fuse_relu_max_pools`].
-pub fn fuse_single_channel_conv_pools(model: &mut TypedModel) -> TractResult<usize> {
+pub fn fuse_conv_relu_pools(model: &mut TypedModel, max_input_channels: usize) -> TractResult<usize> {
     let mut done = 0;
     // Patches only append nodes (replaced ones become unreachable), so these ids stay valid.
     for id in model.eval_order()? {
@@ -229,6 +307,9 @@ pub fn fuse_single_channel_conv_pools(model: &mut TypedModel) -> TractResult<usi
         let Some(pool) = node.op_as::<BlockMaxPool>() else { continue };
         let source = node.inputs[0];
         let Some(fused) = fusable(model, source, pool)? else { continue };
+        if fused.shape.input_channels > max_input_channels {
+            continue;
+        }
         let conv_input = model.node(source.node).inputs[0];
         let mut patch = TypedModelPatch::default();
         let wire = patch.tap_model(model, conv_input)?;
@@ -243,20 +324,21 @@ pub fn fuse_single_channel_conv_pools(model: &mut TypedModel) -> TractResult<usi
     Ok(done)
 }
 
-/// The fused op for `pool` over the conv at `outlet`, when that conv is f32 NCHW, one input
-/// channel, one group, stride and dilation 1, explicit or no padding, constant OIHW/OHWI weights
-/// and bias, a concrete input plane, and feeds nothing but the pool.
-fn fusable(model: &TypedModel, outlet: OutletId, pool: &BlockMaxPool) -> TractResult<Option<SingleChannelConvPool>> {
+/// The fused op for `pool` over the conv at `outlet`, when that conv is f32 NCHW, one group,
+/// stride and dilation 1, explicit or no padding, constant OIHW weights (or OHWI with one input
+/// channel: the same layout then) and bias, a concrete input, and feeds nothing but the pool.
+fn fusable(model: &TypedModel, outlet: OutletId, pool: &BlockMaxPool) -> TractResult<Option<ConvReluPool>> {
     let node = model.node(outlet.node);
     let Some(conv) = node.op_as::<Conv>() else { return Ok(None) };
     let spec = &conv.pool_spec;
     let ones = |v: &Option<TVec<usize>>| v.as_ref().is_none_or(|v| v.iter().all(|&x| x == 1));
+    let layout =
+        conv.kernel_fmt == KernelFormat::OIHW || (conv.kernel_fmt == KernelFormat::OHWI && spec.input_channels == 1);
     let plain = conv.group == 1
         && conv.q_params.is_none()
-        && spec.input_channels == 1
+        && layout
         && spec.data_format == DataFormat::NCHW
         && spec.kernel_shape.len() == 2
-        && matches!(conv.kernel_fmt, KernelFormat::OIHW | KernelFormat::OHWI)
         && ones(&spec.strides)
         && ones(&spec.dilations)
         && node.inputs.len() == 3
@@ -277,13 +359,15 @@ fn fusable(model: &TypedModel, outlet: OutletId, pool: &BlockMaxPool) -> TractRe
     if input.datum_type != f32::datum_type() || input.rank() != 4 {
         return Ok(None);
     }
-    let (Ok(h), Ok(w)) = (dims[2].to_usize(), dims[3].to_usize()) else { return Ok(None) };
+    let (Ok(cin), Ok(h), Ok(w)) = (dims[1].to_usize(), dims[2].to_usize(), dims[3].to_usize()) else { return Ok(None) };
+    if cin != spec.input_channels {
+        return Ok(None);
+    }
     let (kh, kw) = (spec.kernel_shape[0], spec.kernel_shape[1]);
     let channels = spec.output_channels;
     let (weights, bias) = (model.outlet_fact(node.inputs[1])?, model.outlet_fact(node.inputs[2])?);
     let (Some(weights), Some(bias)) = (weights.konst.as_ref(), bias.konst.as_ref()) else { return Ok(None) };
-    // With one input channel OIHW [C, 1, kh, kw] and OHWI [C, kh, kw, 1] lay the weights out alike.
-    if weights.datum_type() != f32::datum_type() || weights.len() != channels * kh * kw {
+    if weights.datum_type() != f32::datum_type() || weights.len() != channels * cin * kh * kw {
         return Ok(None);
     }
     let bias: Vec<f32> = match (bias.datum_type() == f32::datum_type(), bias.len()) {
@@ -291,14 +375,6 @@ fn fusable(model: &TypedModel, outlet: OutletId, pool: &BlockMaxPool) -> TractRe
         (true, n) if n == channels => bias.try_as_plain_ram()?.as_slice::<f32>()?.to_vec(),
         _ => return Ok(None),
     };
-    let shape = ConvPoolShape { input: (h, w), kernel: (kh, kw), padding, pool: pool.kernel };
-    if shape.output().is_none_or(|(oh, ow)| oh == 0 || ow == 0) {
-        return Ok(None);
-    }
-    Ok(Some(SingleChannelConvPool {
-        shape,
-        weights: weights.try_as_plain_ram()?.as_slice::<f32>()?.into(),
-        bias: bias.into(),
-        floor: pool.floor,
-    }))
+    let shape = ConvPoolShape { input_channels: cin, input: (h, w), kernel: (kh, kw), padding, pool: pool.kernel };
+    Ok(ConvReluPool::new(shape, weights.try_as_plain_ram()?.as_slice::<f32>()?, &bias, pool.floor))
 }

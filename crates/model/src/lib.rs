@@ -8,8 +8,8 @@
 //! A, R and D are read from the model, so a user's own export (PyTorch, burn, …) with that
 //! contract loads and runs unchanged. One optimised plan is built per model and reused: at
 //! batch 1 (a batch runs frame by frame), with its max-pools (and the ReLUs before them)
-//! replaced by the faster fused pool of [`pool`], and a first conv with one input channel fused
-//! into that pool ([`conv_pool`]).
+//! replaced by the faster fused pool of [`pool`], and in wasm each conv fused into that pool as
+//! a direct convolution ([`conv_pool`]).
 
 pub mod conv_pool;
 pub mod onnx_writer;
@@ -131,7 +131,10 @@ impl Encoder {
         let mut rewritten = decluttered.clone();
         let single = if pool::fuse_relu_max_pools(&mut rewritten).is_ok() {
             let mut fused = rewritten.clone();
-            if conv_pool::fuse_single_channel_conv_pools(&mut fused).is_ok() { fused } else { rewritten }
+            match conv_pool::FUSED_INPUT_CHANNELS {
+                Some(max) if conv_pool::fuse_conv_relu_pools(&mut fused, max).is_ok() => fused,
+                _ => rewritten,
+            }
         } else {
             decluttered
         };

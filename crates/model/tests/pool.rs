@@ -92,11 +92,9 @@ fn the_rewrite_replaces_every_encoder_pool_and_changes_nothing() {
     let (done, worst, _) = compare(&bytes, &arch);
     assert_eq!(done, Rewrite { pools: 3, relus_folded: 3 });
     assert!(worst < 1e-6, "max |rewritten − tract| = {worst}");
-    // The encoder runs the rewritten plan: no tract max-pool left (the first block's pool is
-    // fused further, with its conv: tests/conv_pool.rs).
+    // The encoder runs the rewritten plan: no tract max-pool left.
     let ops = Encoder::from_onnx_bytes(&bytes).unwrap().plan_ops();
-    let fused = ops.iter().filter(|o| *o == "BlockMaxPool" || *o == "SingleChannelConvPool").count();
-    assert_eq!(fused, 3, "{ops:?}");
+    assert_eq!(ops.iter().filter(|o| *o == "BlockMaxPool").count(), 3, "{ops:?}");
     assert!(!ops.iter().any(|o| o.contains("MaxPool") && o != "BlockMaxPool"), "{ops:?}");
 }
 
