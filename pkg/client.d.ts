@@ -76,5 +76,7 @@ export class MmplaceClient {
   pushStream(decoder: Handle, bytes: Uint8Array): Promise<UartFrameInfo[] | TurntableSample[]>;
   finishStream(decoder: Handle): Promise<UartFrameInfo[] | TurntableSample[]>;
   mapPlaces(map: MapHandle): Promise<Place[]>;
+  /** An odometry file's poses (`name t x y yaw_deg` lines), in frame order. */
+  parseOdometry(text: string): Promise<(Pose & { frame: number; yaw_deg: number })[]>;
   free(obj: Handle): Promise<null>;
 }

@@ -148,5 +148,6 @@ export class MmplaceClient {
   pushStream(decoder, bytes) { return this.call('pushStream', { handle: decoder.handle, bytes }); }
   finishStream(decoder) { return this.call('finishStream', { handle: decoder.handle }); }
   mapPlaces(map) { return this.call('mapPlaces', { map: map.handle }); }
+  parseOdometry(text) { return this.call('parseOdometry', { text }); }
   free(obj) { return this.call('free', { handle: obj.handle }); }
 }

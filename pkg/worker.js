@@ -56,6 +56,7 @@ const ops = {
   loadMap({ bytes }) { return mapInfo(mm.MapIndex.fromBytes(bytes)); },
   saveMap({ map }) { return get(map).toBytes(); },
   mapPlaces({ map }) { return get(map).places(); },
+  parseOdometry({ text }) { return mm.parseOdometry(text); },
   query({ map, encoder, descriptor, k, prior }) {
     // A matcher holds a copy of the map: free it now rather than when the GC gets to it.
     const matcher = new mm.Matcher(get(map), get(encoder));

@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # The package in a real browser: the wasm-bindgen-test suite (crates/wasm/tests/browser.rs) in
 # headless chromium, then the page-level tests (tests/browser/run.mjs: Worker recovery, map files
-# shared with the CLI) on a package built with test hooks. Needs scripts/tools.sh to have run, and
+# shared with the CLI) on a package built with test hooks, then the page end to end
+# (tests/browser/page.mjs on www/ assembled by scripts/build-site.sh; screenshots under
+# $CARGO_TARGET_DIR/screenshots). Needs scripts/tools.sh to have run, and
 # the CLI binary (default: the debug build `cargo test` makes).
 # Usage: bash scripts/test-browser.sh [PATH/TO/mmplace]
 set -euo pipefail
@@ -20,3 +22,6 @@ cargo test --locked -p mmplace-wasm --target wasm32-unknown-unknown --profile wa
 pkg="$CARGO_TARGET_DIR/pkg-test"
 bash scripts/build-wasm.sh --out "$pkg" --test-hooks
 node tests/browser/run.mjs --pkg "$pkg" --cli "$cli"
+site="$CARGO_TARGET_DIR/site-test"
+bash scripts/build-site.sh --out "$site" --pkg "$pkg"
+node tests/browser/page.mjs --site "$site" --shots "$CARGO_TARGET_DIR/screenshots"

@@ -34,9 +34,9 @@ cargo clippy --locked -p mmplace-wasm --target wasm32-unknown-unknown --all-targ
 CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUSTFLAGS="$CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUSTFLAGS -C target-feature=+relaxed-simd" \
   cargo clippy --locked -p mmplace-model --target wasm32-unknown-unknown --target-dir "$CARGO_TARGET_DIR/relaxed-simd" -- -D warnings
 
-step "browser: the package in headless chromium"
+step "browser: the package and the page in headless chromium"
 # wasm-bindgen-test suite (same numbers as native, errors as exceptions), then Worker recovery
-# and map files shared with the CLI built by `cargo test` above.
+# and map files shared with the CLI built by `cargo test` above, then the page end to end.
 bash scripts/test-browser.sh "$CARGO_TARGET_DIR/debug/mmplace"
 
 step "crate layering"

@@ -30,6 +30,24 @@ pub fn version() -> String {
     env!("CARGO_PKG_VERSION").to_string()
 }
 
+/// The poses of an odometry file (`name t x y yaw_deg` per line, the frame number read from the
+/// name; blank lines and `#` comments skipped), in frame order: `[{ frame, x_m, y_m, yaw_deg }]`.
+/// A bad line is an `odometry` error that names it.
+#[wasm_bindgen(js_name = parseOdometry)]
+pub fn parse_odometry(text: &str) -> JsResult<JsValue> {
+    #[derive(serde::Serialize)]
+    struct FramePose {
+        frame: usize,
+        x_m: f64,
+        y_m: f64,
+        yaw_deg: f64,
+    }
+    let poses = mmplace::parse_odometry(text).map_err(|e| convert::error(&mmplace::Error::from(e)))?;
+    let list: Vec<FramePose> =
+        poses.into_iter().map(|(frame, p)| FramePose { frame, x_m: p.x_m, y_m: p.y_m, yaw_deg: p.yaw_deg }).collect();
+    to_js(&list)
+}
+
 // ---------------------------------------------------------------------------------------------
 // Radar configuration
 
