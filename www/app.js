@@ -26,18 +26,25 @@ function fail(e) {
   log(`${e.kind ? `[${e.kind}] ` : ''}${e.message ?? e}`, 'error');
 }
 
-/** Run `fn` with the page's buttons held off (one job at a time), errors to the log. */
+// The buttons that start a job: disabled while one runs (one job at a time).
+const JOB_BUTTONS = ['build-map', 'sample', 'query-run', 'connect-cli', 'connect-data', 'connect-turntable'];
+
+/** Run `fn` with the job buttons held off, errors to the log. */
 async function job(fn) {
-  if (state.busy) return;
+  if (state.busy) {
+    log('busy: wait for the current job to end', 'warn');
+    return;
+  }
   state.busy = true;
-  document.body.classList.add('busy');
+  const held = JOB_BUTTONS.map((id) => [$(id), $(id).disabled]);
+  for (const [b] of held) b.disabled = true;
   try {
     await fn();
   } catch (e) {
     fail(e);
   } finally {
+    for (const [b, was] of held) b.disabled = was;
     state.busy = false;
-    document.body.classList.remove('busy');
   }
 }
 
@@ -362,7 +369,7 @@ async function start() {
     if (f) await setConfig(await bytesOf(f), f.name);
   });
   $('query-run').onclick = () => job(() => queryCapture($('query-file').files[0], $('query-poses')));
-  $('download-map').onclick = () => job(downloadMap);
+  $('download-map').onclick = () => downloadMap().catch(fail);
   $('connect-cli').onclick = () => job(configureRadar);
   $('connect-data').onclick = () => job(streamRadar);
   $('connect-turntable').onclick = () => job(connectTurntable);
