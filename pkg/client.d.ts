@@ -61,7 +61,8 @@ export class MmplaceClient {
   loadConfig(bytes: Uint8Array, fileName?: string, overrides?: { iqOrder?: 'i-first' | 'q-first'; lanes?: 2 | 4 }): Promise<ConfigHandle>;
   loadEncoder(onnx?: Uint8Array, label?: string): Promise<EncoderHandle>;
   createPipeline(config: ConfigHandle, encoder?: EncoderHandle | null, options?: PipelineOptions): Promise<PipelineHandle>;
-  push(pipeline: PipelineHandle, bytes: Uint8Array): Promise<Frame[]>;
+  /** `transfer: true` moves `bytes` into the worker instead of copying them (then unusable here). */
+  push(pipeline: PipelineHandle, bytes: Uint8Array, options?: { transfer?: boolean }): Promise<Frame[]>;
   finish(pipeline: PipelineHandle): Promise<Frame[]>;
   counters(obj: Handle): Promise<Record<string, number | null>>;
   attachMap(pipeline: PipelineHandle, map: MapHandle): Promise<null>;

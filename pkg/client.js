@@ -131,7 +131,11 @@ export class MmplaceClient {
   createPipeline(config, encoder, options) {
     return this.call('createPipeline', { config: config.handle, encoder: encoder?.handle, options });
   }
-  push(pipeline, bytes) { return this.call('push', { pipeline: pipeline.handle, bytes }); }
+  /** `transfer: true` moves `bytes` into the worker instead of copying them (they are then
+   * unusable here): worth it for megabytes of IF samples. */
+  push(pipeline, bytes, { transfer = false } = {}) {
+    return this.call('push', { pipeline: pipeline.handle, bytes }, transfer ? [bytes.buffer] : []);
+  }
   finish(pipeline) { return this.call('finish', { pipeline: pipeline.handle }); }
   counters(obj) { return this.call('counters', { handle: obj.handle }); }
   attachMap(pipeline, map) { return this.call('attachMap', { pipeline: pipeline.handle, map: map.handle }); }

@@ -101,6 +101,7 @@ async function runCapture(file, { map = null, onFrame }) {
       for (const f of frames) await onFrame(f);
     }
     for (const f of await state.client.finish(pipeline)) await onFrame(f);
+    state.stats.ended = performance.now();
     showCounters(await state.client.counters(pipeline));
   } finally {
     await state.client.free(pipeline);
@@ -110,7 +111,7 @@ async function runCapture(file, { map = null, onFrame }) {
 /** One push, timed over the worker's round trip; frames counted for the throughput line. */
 async function timedPush(pipeline, bytes) {
   const t0 = performance.now();
-  const frames = await state.client.push(pipeline, bytes);
+  const frames = await state.client.push(pipeline, bytes, { transfer: true });
   noteFrames(frames.length, performance.now() - t0);
   return frames;
 }
@@ -197,12 +198,16 @@ async function buildMap() {
   const sequence = capture.name.replace(/\.[^.]*$/, '');
   let added = 0;
   state.query = [];
+  // The plot shows the map growing as frames are added; the finished map replaces this list.
+  state.places = [];
   await runCapture(capture, {
     onFrame: async (f) => {
       const pose = poses ? poses.get(f.index) : { x_m: f.index, y_m: 0, yaw_deg: 0 };
       show(f);
       if (!pose) return; // a frame without a pose is not a place
-      await state.client.addToMap(builder, f.descriptor, { x_m: pose.x_m, y_m: pose.y_m, yaw_deg: pose.yaw_deg ?? 0, frame: f.index, sequence });
+      const place = { x_m: pose.x_m, y_m: pose.y_m, yaw_deg: pose.yaw_deg ?? 0, frame: f.index, sequence };
+      await state.client.addToMap(builder, f.descriptor, place);
+      state.places.push(place);
       added++;
     },
   });
@@ -265,7 +270,7 @@ async function streamRadar() {
   const live = { port, pipeline, lastFrame: null };
   live.pump = serial.pump(port, async (bytes) => {
     const t0 = performance.now();
-    const frames = await state.client.push(pipeline, bytes);
+    const frames = await state.client.push(pipeline, bytes, { transfer: true });
     if (frames.length) noteFrames(frames.length, performance.now() - t0);
     for (const f of frames) {
       live.lastFrame = f;
@@ -348,6 +353,11 @@ async function downloadMap() {
 
 // ------------------------------------------------------------------------------------------
 
+function showStatus() {
+  const { info, encoder } = state;
+  $('status').textContent = `mmplace ${info.version} · ${info.relaxedSimd ? 'relaxed-SIMD' : 'SIMD128'} build · encoder ${encoder.label} (${encoder.descriptorDim}-d)`;
+}
+
 async function start() {
   $('serial-support').textContent = serial.hasWebSerial()
     ? 'Web Serial: available'
@@ -355,14 +365,23 @@ async function start() {
   for (const id of ['connect-cli', 'connect-data', 'connect-turntable']) $(id).disabled = !serial.hasWebSerial();
   state.client = await MmplaceClient.create({ workerUrl: new URL('./pkg/worker.js', import.meta.url) });
   state.client.onrestart = (m) => log(`the module crashed and was restarted (${m}); reload your files`, 'error');
-  const info = await state.client.ready();
+  state.info = await state.client.ready();
   state.encoder = await state.client.loadEncoder();
-  $('status').textContent = `mmplace ${info.version} · ${info.relaxedSimd ? 'relaxed-SIMD' : 'SIMD128'} build · encoder ${state.encoder.label} (${state.encoder.descriptorDim}-d)`;
+  showStatus();
   $('build-map').onclick = () => job(buildMap);
   $('sample').onclick = () => job(loadSample);
   $('map-file').onchange = () => job(async () => {
     const f = $('map-file').files[0];
     if (f) await setMap(await state.client.loadMap(await bytesOf(f)));
+  });
+  $('model-file').onchange = () => job(async () => {
+    const f = $('model-file').files[0];
+    if (!f) return;
+    const encoder = await state.client.loadEncoder(await bytesOf(f), f.name);
+    await state.client.free(state.encoder);
+    state.encoder = encoder;
+    showStatus();
+    log(`encoder ${encoder.label}: ${encoder.descriptorDim}-d descriptors; maps made with another encoder are refused`, 'ok');
   });
   $('cfg-file').onchange = () => job(async () => {
     const f = $('cfg-file').files[0];

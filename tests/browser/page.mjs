@@ -16,6 +16,7 @@ import os from 'node:os';
 import path from 'node:path';
 import { parseArgs } from 'node:util';
 import { chromium } from 'playwright-core';
+import { fakeSerial } from './fake-serial.mjs';
 import { root, serve } from './harness.mjs';
 
 const { values: args } = parseArgs({ options: { site: { type: 'string' }, shots: { type: 'string' } } });
@@ -70,78 +71,6 @@ const phaseB = Buffer.concat([frames[3].subarray(100), garbage, frames[4], frame
 fs.writeFileSync(path.join(work, 'phaseA.bin'), phaseA);
 fs.writeFileSync(path.join(work, 'phaseB.bin'), phaseB);
 fs.writeFileSync(path.join(work, 'poses.txt'), [0, 1, 2].map((i) => `frame${i} ${0.1 * i} ${3 * i} ${1 - i} ${15 * i}`).join('\n') + '\n');
-
-// Fake Web Serial, installed before the page's scripts: requestPort hands out the ports the test
-// queued with window.__queuePort(spec). CLI ports answer each line as `answer(line)` says; data
-// ports replay byte files in random-size chunks, pausing at `gate` until window.__release().
-const fakeSerial = () => {
-  const queue = [];
-  window.__ports = [];
-  window.__queuePort = (spec) => queue.push(spec);
-  let release;
-  window.__gate = new Promise((r) => { release = r; });
-  window.__release = () => release();
-  let seed = 7;
-  const rand = () => { seed = (seed * 1103515245 + 12345) & 0x7fffffff; return seed / 0x7fffffff; };
-  class FakePort {
-    constructor(spec) { this.spec = spec; this.written = []; this.closed = false; window.__ports.push(this); }
-    async open(options) {
-      this.options = options;
-      const spec = this.spec;
-      let pending = [];
-      let wake = null;
-      const push = (bytes) => { pending.push(bytes); wake?.(); };
-      this.readable = new ReadableStream({
-        pull: async (controller) => {
-          if (spec.kind === 'data') {
-            for (const [k, url] of spec.files.entries()) {
-              if (k > 0) await window.__gate;
-              const bytes = new Uint8Array(await (await fetch(url)).arrayBuffer());
-              for (let o = 0; o < bytes.length;) {
-                const n = 1 + Math.floor(rand() * 9000);
-                controller.enqueue(bytes.slice(o, o + n));
-                o += n;
-                await new Promise((r) => setTimeout(r, 2));
-              }
-            }
-            controller.close();
-            return;
-          }
-          while (pending.length === 0) await new Promise((r) => { wake = r; });
-          controller.enqueue(pending.shift());
-        },
-      });
-      const decoder = new TextDecoder();
-      let text = '';
-      this.writable = new WritableStream({
-        write: (chunk) => {
-          text += decoder.decode(chunk);
-          const lines = text.split('\n');
-          text = lines.pop();
-          for (const line of lines) {
-            this.written.push(line);
-            // The radar echoes, answers, then prompts; the answer may come split in two.
-            const answer = spec.answer(line);
-            const reply = new TextEncoder().encode(`${line}\r\n${answer}\r\nmmwDemo:/>`);
-            push(reply.slice(0, 5));
-            push(reply.slice(5));
-          }
-        },
-      });
-    }
-    async close() { this.closed = true; }
-  }
-  const answers = {
-    done: () => 'Done',
-    errorOnProfile: (line) => (line.startsWith('profileCfg') ? 'Error -1' : 'Done'),
-  };
-  Object.defineProperty(navigator, 'serial', {
-    value: { requestPort: async () => { const s = queue.shift(); if (!s) throw new DOMException('No port selected by the user.', 'NotFoundError'); return new FakePort({ ...s, answer: answers[s.answer] ?? (() => 'Done') }); }, getPorts: async () => [] },
-  });
-  // Long tasks on the main thread, from the start.
-  window.__longTasks = [];
-  new PerformanceObserver((list) => { for (const e of list.getEntries()) window.__longTasks.push({ start: e.startTime, duration: e.duration }); }).observe({ type: 'longtask', buffered: true });
-};
 
 let failures = 0;
 async function test(name, body) {
