@@ -29,6 +29,8 @@ export interface PipelineOptions {
   topK?: number;
   prior?: Prior;
   heatmaps?: boolean;
+  /** Time each frame's stages (`Frame.timings`, from performance.now()). */
+  timings?: boolean;
 }
 
 export interface Frame {
@@ -38,6 +40,8 @@ export interface Frame {
   heatmap: Float32Array | null;
   descriptor: Float32Array | null;
   matches: PlaceMatch[];
+  /** With `timings: true`: milliseconds per stage. */
+  timings?: { heatmap_ms: number; encoder_ms: number; match_ms: number };
 }
 
 export interface TurntableSample { time_s: number; angle_deg: number }

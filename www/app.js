@@ -90,7 +90,7 @@ async function posesOf(input) {
  * shrinks, so a file is never read whole), calling `onFrame` for each frame.
  */
 async function runCapture(file, { map = null, onFrame }) {
-  const pipeline = await state.client.createPipeline(state.config, state.encoder, { heatmaps: true, topK: 5 });
+  const pipeline = await state.client.createPipeline(state.config, state.encoder, { heatmaps: true, topK: 5, timings: true });
   try {
     watchAxes(pipeline);
     if (map) await state.client.attachMap(pipeline, map);
@@ -112,22 +112,25 @@ async function runCapture(file, { map = null, onFrame }) {
 async function timedPush(pipeline, bytes) {
   const t0 = performance.now();
   const frames = await state.client.push(pipeline, bytes, { transfer: true });
-  noteFrames(frames.length, performance.now() - t0);
+  noteFrames(frames, performance.now() - t0);
   return frames;
 }
 
 function resetStats() {
-  state.stats = { frames: 0, workerMs: 0, started: performance.now(), firstMatchMs: state.stats.firstMatchMs };
+  state.stats = { frames: 0, workerMs: 0, stages: { heatmap_ms: 0, encoder_ms: 0, match_ms: 0 }, started: performance.now(), firstMatchMs: state.stats.firstMatchMs };
 }
 
-function noteFrames(n, ms) {
+function noteFrames(frames, ms) {
   const s = state.stats;
+  const n = frames.length;
   s.frames += n;
   s.workerMs += ms;
+  for (const f of frames) for (const k in s.stages) s.stages[k] += f.timings?.[k] ?? 0;
+  const per = (k) => (s.stages[k] / Math.max(s.frames, 1)).toFixed(2);
   const wall = (performance.now() - s.started) / 1000;
   $('stats').textContent = [
     `${s.frames} frames, ${(s.frames / Math.max(wall, 1e-3)).toFixed(1)} frames/s`,
-    `worker: ${(s.workerMs / Math.max(s.frames, 1)).toFixed(2)} ms per frame (decode → heatmap → descriptor → match)`,
+    `per frame: ${(s.workerMs / Math.max(s.frames, 1)).toFixed(2)} ms through the worker; heatmap ${per('heatmap_ms')}, encoder ${per('encoder_ms')}, match ${per('match_ms')} ms`,
     s.firstMatchMs === null ? '' : `page load → first match: ${s.firstMatchMs.toFixed(0)} ms`,
   ].filter(Boolean).join('\n');
 }
@@ -263,7 +266,7 @@ async function streamRadar() {
   if (!state.config) throw new Error('choose the radar config (.cfg) first: frames are decoded with it');
   const port = await serial.requestPort();
   await serial.openStream(port, serial.DATA_BAUD);
-  const pipeline = await state.client.createPipeline(state.config, state.encoder, { input: 'uart', heatmaps: true, topK: 5 });
+  const pipeline = await state.client.createPipeline(state.config, state.encoder, { input: 'uart', heatmaps: true, topK: 5, timings: true });
   watchAxes(pipeline);
   if (state.map) await state.client.attachMap(pipeline, state.map);
   resetStats();
@@ -271,7 +274,7 @@ async function streamRadar() {
   live.pump = serial.pump(port, async (bytes) => {
     const t0 = performance.now();
     const frames = await state.client.push(pipeline, bytes, { transfer: true });
-    if (frames.length) noteFrames(frames.length, performance.now() - t0);
+    if (frames.length) noteFrames(frames, performance.now() - t0);
     for (const f of frames) {
       live.lastFrame = f;
       show(f);

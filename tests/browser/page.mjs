@@ -146,6 +146,11 @@ await test('files: a map built from an uploaded capture and poses answers that c
   const q = await page.evaluate(() => window.mmplace.lastQuery);
   assert.deepEqual(q.map((r) => r.matches[0].frame), [0, 1, 2]);
   assert.deepEqual(q.map((r) => r.matches[0].x_m), [0, 3, 6]);
+  // Per-stage latency from the worker's clock: the encoder and the heatmap take time, a 3-place
+  // match next to nothing.
+  const stats = await page.textContent('#stats');
+  const [, heatmapMs, encoderMs, matchMs] = stats.match(/heatmap ([\d.]+), encoder ([\d.]+), match ([\d.]+) ms/) ?? [];
+  assert.ok(Number(heatmapMs) > 0 && Number(encoderMs) > 0 && Number(matchMs) < Number(encoderMs), stats);
   const long = await longTasksSince(page, t0);
   assert.ok(long.every((e) => e.duration <= 50), `long tasks while matching: ${JSON.stringify(long)}`);
   // A bad poses file is an error that names the line, and the map stays.

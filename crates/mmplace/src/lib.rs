@@ -56,7 +56,7 @@ mod source;
 pub use error::Error;
 pub use eval::{EvalInput, Evaluation, RETRIEVED, evaluate};
 pub use map::{IndexKind, MapBuilder, Matcher, PlaceMatch, PosePrior, encoder_recorded, map_encoder};
-pub use pipeline::{Embedder, FrameOutput, Pipeline, PipelineOptions};
+pub use pipeline::{Clock, Embedder, FrameOutput, Pipeline, PipelineOptions, StageTimings};
 pub use progress::{Event, quiet};
 pub use source::{CaptureStream, GapPolicy, InputFormat, SourceCounters, UartStream, UdpStream};
 

@@ -18,7 +18,23 @@ pub struct FrameOutput<'a> {
     pub descriptor: Option<&'a [f32]>,
     /// The best matches, nearest first, when a map is attached.
     pub matches: &'a [PlaceMatch],
+    /// How long each stage took, when the pipeline has a clock ([`Pipeline::set_clock`]).
+    pub timings: Option<StageTimings>,
 }
+
+/// Time spent per stage on one frame, in the clock's unit (milliseconds for the adapters).
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
+pub struct StageTimings {
+    /// Raw frame (or UART range spectra) → range–azimuth heatmap.
+    pub heatmap_ms: f64,
+    /// Heatmap → model input → descriptor.
+    pub encoder_ms: f64,
+    /// Descriptor → matches against the attached map.
+    pub match_ms: f64,
+}
+
+/// A monotonic clock the adapter supplies (the facade itself reads no clock): milliseconds.
+pub type Clock = fn() -> f64;
 
 /// Heatmaps to descriptors with one encoder, reusing its buffers frame after frame.
 #[derive(Debug, Clone)]
@@ -109,6 +125,7 @@ pub struct Pipeline {
     matches: Vec<PlaceMatch>,
     top_k: usize,
     prior: Option<PosePrior>,
+    clock: Option<Clock>,
 }
 
 impl Pipeline {
@@ -148,6 +165,7 @@ impl Pipeline {
             matches: Vec::new(),
             top_k: options.top_k,
             prior: options.prior,
+            clock: None,
         })
     }
 
@@ -215,8 +233,18 @@ impl Pipeline {
     /// The source and frame buffer apart from the per-frame stages, so a source can call the
     /// stages while it is borrowed.
     fn split(&mut self) -> (&mut Source, &mut RawFrame, Stages<'_>) {
-        let Pipeline { plan, source, frame, heatmap, embedder, matcher, matches, top_k, prior, .. } = self;
-        (source, frame, Stages { plan, heatmap, embedder, matcher, matches, top_k: *top_k, prior: *prior })
+        let Pipeline { plan, source, frame, heatmap, embedder, matcher, matches, top_k, prior, clock, .. } = self;
+        (
+            source,
+            frame,
+            Stages { plan, heatmap, embedder, matcher, matches, top_k: *top_k, prior: *prior, clock: *clock },
+        )
+    }
+
+    /// Time every stage of every frame with `clock` from now on (`FrameOutput::timings`);
+    /// `None` stops timing.
+    pub fn set_clock(&mut self, clock: Option<Clock>) {
+        self.clock = clock;
     }
 }
 
@@ -229,6 +257,7 @@ struct Stages<'p> {
     matches: &'p mut Vec<PlaceMatch>,
     top_k: usize,
     prior: Option<PosePrior>,
+    clock: Option<Clock>,
 }
 
 impl Stages<'_> {
@@ -237,6 +266,9 @@ impl Stages<'_> {
         delivered: Delivered<'_>,
         on_frame: &mut dyn FnMut(FrameOutput<'_>) -> Result<(), Error>,
     ) -> Result<(), Error> {
+        let clock = self.clock;
+        let now = || clock.map_or(0.0, |c| c());
+        let t0 = now();
         let index = match delivered {
             Delivered::Raw(raw) => {
                 self.plan.compute(raw, self.heatmap)?;
@@ -248,16 +280,24 @@ impl Stages<'_> {
             }
         };
         self.matches.clear();
+        let (t1, mut t2, mut t3) = (now(), None, None);
         let descriptor = match self.embedder.as_mut() {
             Some(e) => {
                 let d = e.embed(self.heatmap)?;
+                t2 = Some(now());
                 if let Some(m) = self.matcher {
                     m.query_into(d, self.top_k, self.prior, self.matches)?;
+                    t3 = Some(now());
                 }
                 Some(d)
             }
             None => None,
         };
-        on_frame(FrameOutput { index, heatmap: self.heatmap, descriptor, matches: self.matches })
+        // A stage that did not run took no time.
+        let timings = clock.map(|_| {
+            let encoded = t2.unwrap_or(t1);
+            StageTimings { heatmap_ms: t1 - t0, encoder_ms: encoded - t1, match_ms: t3.unwrap_or(encoded) - encoded }
+        });
+        on_frame(FrameOutput { index, heatmap: self.heatmap, descriptor, matches: self.matches, timings })
     }
 }

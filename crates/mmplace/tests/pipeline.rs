@@ -318,3 +318,39 @@ fn a_map_without_a_recorded_encoder_is_accepted_and_says_so() {
     assert!(mmplace::encoder_recorded(&extended));
     assert_eq!(extended.encoder().unwrap().label, "shipped");
 }
+
+/// A clock that advances by 1 per reading (per thread, so tests do not share it).
+fn tick() -> f64 {
+    thread_local!(static NOW: std::cell::Cell<f64> = const { std::cell::Cell::new(100.0) });
+    NOW.with(|t| {
+        let v = t.get();
+        t.set(v + 1.0);
+        v
+    })
+}
+
+#[test]
+fn a_clock_times_each_stage_that_ran_and_only_those() {
+    let (config, bytes, poses) = capture();
+    let timings = |pipeline: &mut Pipeline| {
+        let mut out = Vec::new();
+        pipeline.push(&bytes, &mut |f| Ok(out.push(f.timings))).unwrap();
+        out
+    };
+    let mut full = Pipeline::new(config.clone(), PipelineOptions::default(), Some(embedder())).unwrap();
+    assert!(timings(&mut full).iter().all(Option::is_none), "no clock, no timings");
+    full.set_clock(Some(tick));
+    let one = mmplace::StageTimings { heatmap_ms: 1.0, encoder_ms: 1.0, match_ms: 0.0 };
+    assert_eq!(timings(&mut full), vec![Some(one); FRAMES], "no map attached: matching took nothing");
+    let seen =
+        run(&mut Pipeline::new(config.clone(), PipelineOptions::default(), Some(embedder())).unwrap(), &[&bytes]);
+    full.attach_map(map_of(&seen, &poses)).unwrap();
+    let all = mmplace::StageTimings { match_ms: 1.0, ..one };
+    assert_eq!(timings(&mut full), vec![Some(all); FRAMES]);
+    let mut heatmaps = Pipeline::new(config, PipelineOptions::default(), None).unwrap();
+    heatmaps.set_clock(Some(tick));
+    let heatmap_only = mmplace::StageTimings { heatmap_ms: 1.0, encoder_ms: 0.0, match_ms: 0.0 };
+    assert_eq!(timings(&mut heatmaps), vec![Some(heatmap_only); FRAMES]);
+    heatmaps.set_clock(None);
+    assert!(timings(&mut heatmaps).iter().all(Option::is_none));
+}

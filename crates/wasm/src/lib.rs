@@ -212,6 +212,16 @@ struct PipelineOptionsJs {
     prior: Option<PriorJs>,
     /// Return each frame's heatmap (default true; off saves a copy per frame).
     heatmaps: Option<bool>,
+    /// Time each frame's stages with `performance.now()` (`frame.timings`; default false).
+    timings: bool,
+}
+
+/// `performance.now()` of the window or worker, in milliseconds (0 where there is none).
+fn performance_now() -> f64 {
+    let global = js_sys::global();
+    let Ok(performance) = Reflect::get(&global, &JsValue::from_str("performance")) else { return 0.0 };
+    let Ok(now) = Reflect::get(&performance, &JsValue::from_str("now")) else { return 0.0 };
+    now.dyn_ref::<js_sys::Function>().and_then(|f| f.call0(&performance).ok()).and_then(|v| v.as_f64()).unwrap_or(0.0)
 }
 
 /// The whole chain for one radar: bytes in, per frame a heatmap, a descriptor and matches out.
@@ -275,7 +285,11 @@ impl Pipeline {
             prior: o.prior.as_ref().map(PriorJs::to_prior).transpose()?,
         };
         let embedder = encoder.map(|e| mmplace::Embedder::new(e.inner.clone(), &e.label));
-        let inner = mmplace::Pipeline::new(config.inner.clone(), options, embedder).map_err(|e| convert::error(&e))?;
+        let mut inner =
+            mmplace::Pipeline::new(config.inner.clone(), options, embedder).map_err(|e| convert::error(&e))?;
+        if o.timings {
+            inner.set_clock(Some(performance_now));
+        }
         Ok(Pipeline { inner, heatmaps: o.heatmaps.unwrap_or(true) })
     }
 
@@ -351,6 +365,9 @@ fn frame_to_js(out: &FrameOutput<'_>, heatmaps: bool) -> JsResult<JsValue> {
     let descriptor = out.descriptor.map_or(JsValue::NULL, |d| Float32Array::from(d).into());
     set("descriptor", &descriptor)?;
     set("matches", &to_js(out.matches)?)?;
+    if let Some(t) = &out.timings {
+        set("timings", &to_js(t)?)?;
+    }
     Ok(o.into())
 }
 
