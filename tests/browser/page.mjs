@@ -70,6 +70,10 @@ const phaseA = Buffer.concat([frames[0], garbage, frames[1], frames[2], frames[3
 const phaseB = Buffer.concat([frames[3].subarray(100), garbage, frames[4], frames[5]]);
 fs.writeFileSync(path.join(work, 'phaseA.bin'), phaseA);
 fs.writeFileSync(path.join(work, 'phaseB.bin'), phaseB);
+// A sweeping turntable (docs/turntable-protocol.md): 50 Hz lines, CRLF, a comment and noise.
+const turntable = ['# mmplace turntable v1', ...Array.from({ length: 40 }, (_, i) => `${(0.02 * i).toFixed(3)} ${(1.5 * i).toFixed(2)}`)];
+turntable.splice(10, 0, 'garbage \u0001 line');
+fs.writeFileSync(path.join(work, 'turntable.txt'), turntable.join('\r\n') + '\r\n');
 fs.writeFileSync(path.join(work, 'poses.txt'), [0, 1, 2].map((i) => `frame${i} ${0.1 * i} ${3 * i} ${1 - i} ${15 * i}`).join('\n') + '\n');
 
 let failures = 0;
@@ -212,6 +216,25 @@ await test('Web Serial: a live UART stream with garbage gives frames, matches, a
   const port = await page.evaluate(() => window.__ports.at(-1).closed);
   assert.ok(port, 'the data port is closed when the stream ends');
   await page.screenshot({ path: path.join(shots, 'live.png'), fullPage: true });
+});
+
+await test('Web Serial: the turntable port shows its angle; the map downloads as the file loaded', async () => {
+  await page.evaluate(() => window.__queuePort({ kind: 'data', files: ['/work/turntable.txt'] }));
+  await page.click('#connect-turntable');
+  // The last line is "0.780 58.50": the page shows that angle and time.
+  await page.waitForFunction(() => /58\.5° at 0\.78 s/.test(document.getElementById('turntable').textContent), null, { timeout: 30000 });
+  const port = await page.evaluate(() => window.__ports.at(-1).options.baudRate);
+  assert.equal(port, 115200);
+  await page.click('#disconnect');
+  await waitLog(page, /disconnected/);
+  const [download] = await Promise.all([page.waitForEvent('download'), page.click('#download-map')]);
+  const saved = fs.readFileSync(await download.path());
+  const places = await page.evaluate(() => window.mmplace.places.length);
+  assert.equal(places, 4);
+  // The downloaded file loads back and holds the same places.
+  await page.setInputFiles('#map-file', { name: 'again.map', mimeType: 'application/octet-stream', buffer: saved });
+  await page.waitForFunction(() => /map: 4 places/.test(document.getElementById('map-info').textContent));
+  assert.equal(await download.suggestedFilename(), 'mmplace.map');
 });
 
 await test('without Web Serial the page says so, and files still work', async () => {
