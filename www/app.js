@@ -315,7 +315,9 @@ async function disconnect() {
   }
   if (live) {
     // The decoder holds the last frame until it sees the next one begin; flush it.
-    for (const f of await state.client.finish(live.pipeline).catch(fail) ?? []) {
+    const flushed = await state.client.finish(live.pipeline).catch(fail) ?? [];
+    if (flushed.length) noteFrames(flushed, 0);
+    for (const f of flushed) {
       live.lastFrame = f;
       show(f);
     }

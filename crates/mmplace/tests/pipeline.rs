@@ -334,7 +334,12 @@ fn a_clock_times_each_stage_that_ran_and_only_those() {
     let (config, bytes, poses) = capture();
     let timings = |pipeline: &mut Pipeline| {
         let mut out = Vec::new();
-        pipeline.push(&bytes, &mut |f| Ok(out.push(f.timings))).unwrap();
+        pipeline
+            .push(&bytes, &mut |f| {
+                out.push(f.timings);
+                Ok(())
+            })
+            .unwrap();
         out
     };
     let mut full = Pipeline::new(config.clone(), PipelineOptions::default(), Some(embedder())).unwrap();
