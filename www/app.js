@@ -266,9 +266,16 @@ async function streamRadar() {
   if (!state.config) throw new Error('choose the radar config (.cfg) first: frames are decoded with it');
   const port = await serial.requestPort();
   await serial.openStream(port, serial.DATA_BAUD);
-  const pipeline = await state.client.createPipeline(state.config, state.encoder, { input: 'uart', heatmaps: true, topK: 5, timings: true });
-  watchAxes(pipeline);
-  if (state.map) await state.client.attachMap(pipeline, state.map);
+  let pipeline;
+  try {
+    pipeline = await state.client.createPipeline(state.config, state.encoder, { input: 'uart', heatmaps: true, topK: 5, timings: true });
+    watchAxes(pipeline);
+    if (state.map) await state.client.attachMap(pipeline, state.map);
+  } catch (e) {
+    // Never leave a port open behind an error: the next try would find it "already open".
+    await serial.closePort(port);
+    throw e;
+  }
   resetStats();
   const live = { port, pipeline, lastFrame: null };
   live.pump = serial.pump(port, async (bytes) => {
@@ -291,7 +298,10 @@ async function streamRadar() {
 async function connectTurntable() {
   const port = await serial.requestPort({ ti: false });
   await serial.openStream(port, serial.TURNTABLE_BAUD);
-  const decoder = await state.client.createTurntableDecoder(true);
+  const decoder = await state.client.createTurntableDecoder(true).catch(async (e) => {
+    await serial.closePort(port);
+    throw e;
+  });
   const table = { port, decoder };
   table.pump = serial.pump(port, async (bytes) => {
     const samples = await state.client.pushStream(decoder, bytes);
