@@ -12,9 +12,8 @@ import fs from 'node:fs';
 import os from 'node:os';
 import path from 'node:path';
 import { parseArgs } from 'node:util';
-import { chromium } from 'playwright-core';
 import { fakeSerial } from './fake-serial.mjs';
-import { serve } from './harness.mjs';
+import { launchChromium, serve } from './harness.mjs';
 
 const { values: args } = parseArgs({ options: { site: { type: 'string' }, cli: { type: 'string' }, runs: { type: 'string', default: '5' } } });
 const runs = Number(args.runs);
@@ -27,11 +26,7 @@ const native = {
 };
 
 const { server, origin } = await serve({ '/': path.resolve(args.site), '/work/': work }, { csp: true });
-const browser = await chromium.launch({
-  executablePath: process.env.CHROMIUM ?? '/usr/bin/chromium',
-  headless: true,
-  args: ['--no-sandbox', '--disable-dev-shm-usage', '--disable-background-networking', '--disable-component-update', '--no-first-run'],
-});
+const browser = await launchChromium();
 const median = (v) => { const s = [...v].sort((a, b) => a - b); return { median: s[s.length >> 1], min: s[0], max: s.at(-1) }; };
 const f = (s, d = 1) => `${s.median.toFixed(d)} (${s.min.toFixed(d)}–${s.max.toFixed(d)})`;
 const waitLog = (page, re) => page.waitForFunction((src) => new RegExp(src).test(document.getElementById('log').textContent), re.source, { timeout: 300000 });

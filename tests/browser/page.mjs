@@ -15,9 +15,8 @@ import fs from 'node:fs';
 import os from 'node:os';
 import path from 'node:path';
 import { parseArgs } from 'node:util';
-import { chromium } from 'playwright-core';
 import { fakeSerial } from './fake-serial.mjs';
-import { root, serve } from './harness.mjs';
+import { launchChromium, root, serve, testRunner } from './harness.mjs';
 
 const { values: args } = parseArgs({ options: { site: { type: 'string' }, shots: { type: 'string' } } });
 assert.ok(args.site, 'usage: node tests/browser/page.mjs --site DIR [--shots DIR]');
@@ -26,11 +25,7 @@ fs.mkdirSync(shots, { recursive: true });
 const work = fs.mkdtempSync(path.join(os.tmpdir(), 'mmplace-page-'));
 const fixtures = path.join(root, 'tests/fixtures/browser');
 const { server, origin } = await serve({ '/': path.resolve(args.site), '/work/': work }, { csp: true });
-const browser = await chromium.launch({
-  executablePath: process.env.CHROMIUM ?? '/usr/bin/chromium',
-  headless: true,
-  args: ['--no-sandbox', '--disable-dev-shm-usage', '--disable-background-networking', '--disable-component-update', '--no-first-run'],
-});
+const browser = await launchChromium();
 console.log(`page tests in chromium ${browser.version()}`);
 
 // ---------------------------------------------------------------------------------------------
@@ -76,16 +71,9 @@ turntable.splice(10, 0, 'garbage \u0001 line');
 fs.writeFileSync(path.join(work, 'turntable.txt'), turntable.join('\r\n') + '\r\n');
 fs.writeFileSync(path.join(work, 'poses.txt'), [0, 1, 2].map((i) => `frame${i} ${0.1 * i} ${3 * i} ${1 - i} ${15 * i}`).join('\n') + '\n');
 
-let failures = 0;
-async function test(name, body) {
-  try {
-    await body();
-    console.log(`ok   ${name}`);
-  } catch (e) {
-    failures += 1;
-    console.log(`FAIL ${name}\n${e.stack ?? e}`);
-  }
-}
+let log = [];
+let page;
+const { test, finish } = testRunner(async () => `--- page log ---\n${log.join('\n')}\n--- app log ---\n${page ? await logText(page) : ''}`);
 
 async function openApp({ serialApi = true } = {}) {
   const page = await browser.newPage({ viewport: { width: 1280, height: 900 } });
@@ -105,7 +93,7 @@ const logText = (page) => page.textContent('#log');
 const waitLog = (page, re, timeout = 60000) => page.waitForFunction((src) => new RegExp(src).test(document.getElementById('log').textContent), re.source, { timeout });
 const longTasksSince = (page, t0) => page.evaluate((t) => window.__longTasks.filter((e) => e.start >= t), t0);
 
-const { page, log } = await openApp();
+({ page, log } = await openApp());
 let coldStartMs;
 
 await test('the shipped sample: every frame finds its own place, with the heatmap drawn', async () => {
@@ -246,14 +234,9 @@ await test('without Web Serial the page says so, and files still work', async ()
   await plain.close();
 });
 
-if (failures) console.log(`--- page log ---\n${log.join('\n')}\n--- app log ---\n${await logText(page)}`);
 console.log(`cold start (navigation → first match of the sample, shipped model): ${coldStartMs?.toFixed(0)} ms`);
 console.log(`screenshots in ${shots}`);
 await browser.close();
 server.close();
 fs.rmSync(work, { recursive: true, force: true });
-if (failures) {
-  console.log(`${failures} page test(s) failed`);
-  process.exit(1);
-}
-console.log('all page tests passed');
+finish('page');

@@ -12,7 +12,7 @@ import fs from 'node:fs';
 import os from 'node:os';
 import path from 'node:path';
 import { parseArgs } from 'node:util';
-import { openPage, root, serve } from './harness.mjs';
+import { openPage, root, serve, testRunner } from './harness.mjs';
 
 const { values: args } = parseArgs({ options: { pkg: { type: 'string' }, cli: { type: 'string' } } });
 assert.ok(args.pkg && args.cli, 'usage: node tests/browser/run.mjs --pkg DIR --cli PATH');
@@ -25,16 +25,7 @@ console.log(`browser tests in chromium ${version}`);
 // Where entry i of the fixture maps was recorded (as tests/common/mod.rs in crates/wasm).
 const placeOf = (i) => ({ x_m: 2.5 * i, y_m: -1 + 0.5 * i, yaw_deg: 10 * i, frame: i, sequence: 'fixture' });
 
-let failures = 0;
-async function test(name, body) {
-  try {
-    await body();
-    console.log(`ok   ${name}`);
-  } catch (e) {
-    failures += 1;
-    console.log(`FAIL ${name}\n${e.stack ?? e}\n--- page log ---\n${log.join('\n')}`);
-  }
-}
+const { test, finish } = testRunner(() => `--- page log ---\n${log.join('\n')}`);
 
 await test('the worker client recovers from a trap; errors carry a kind', async () => {
   const r = await page.evaluate(async () => {
@@ -198,8 +189,4 @@ await test('a map built by mmplace index build loads and answers in the browser'
 await browser.close();
 server.close();
 fs.rmSync(work, { recursive: true, force: true });
-if (failures) {
-  console.log(`${failures} browser test(s) failed`);
-  process.exit(1);
-}
-console.log('all browser tests passed');
+finish('browser');
