@@ -37,6 +37,8 @@ enum Command {
     Index(commands::map::IndexCommand),
     /// Match every frame of a capture (or heatmaps) against a map; JSON lines on stdout.
     Query(commands::map::QueryArgs),
+    /// Bytes on stdin (DCA1000 frames or the TI demo's UART stream) → one JSON line per frame.
+    Stream(commands::stream::StreamArgs),
     /// The whole pipeline on the simulated mini benchmark with the shipped model (no download).
     Demo(commands::demo::DemoArgs),
     /// Timings: encoder inference per frame (batch 1, one thread).
@@ -56,6 +58,7 @@ fn main() -> std::process::ExitCode {
         Command::Eval(args) => commands::eval::run(args),
         Command::Index(commands::map::IndexCommand::Build(args)) => commands::map::run_build(args),
         Command::Query(args) => commands::map::run_query(args),
+        Command::Stream(args) => commands::stream::run(args),
         Command::Demo(args) => commands::demo::run(args),
         Command::Bench(command) => commands::bench::run(command),
     };
