@@ -34,6 +34,10 @@ cargo clippy --locked -p mmplace-wasm --target wasm32-unknown-unknown --all-targ
 CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUSTFLAGS="$CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUSTFLAGS -C target-feature=+relaxed-simd" \
   cargo clippy --locked -p mmplace-model --target wasm32-unknown-unknown --target-dir "$CARGO_TARGET_DIR/relaxed-simd" -- -D warnings
 
+step "WASI: the gateway module under wasmtime"
+# The CLI built for wasm32-wasip1 streams a capture and a UART stream as the native CLI does.
+bash scripts/test-wasi.sh "$CARGO_TARGET_DIR/debug/mmplace"
+
 step "browser: the package and the page in headless chromium"
 # wasm-bindgen-test suite (same numbers as native, errors as exceptions), then Worker recovery
 # and map files shared with the CLI built by `cargo test` above, then the page end to end.

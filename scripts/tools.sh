@@ -57,4 +57,14 @@ if [ ! -x tests/browser/node_modules/.bin/wasm-opt ] || ! cmp -s tests/browser/p
   (cd tests/browser && npm ci --no-audit --no-fund --loglevel=error)
   cp tests/browser/package-lock.json tests/browser/node_modules/.package-lock.json.installed
 fi
-echo "tools: chromium $(chromium --version | awk '{print $2}'), wasm-bindgen $bindgen_version, wasm-opt $(tests/browser/node_modules/.bin/wasm-opt --version | awk '{print $3}')"
+# The WASI gateway's test host: the wasmtime runtime PyPI ships prebuilt (the wasmtime CLI takes
+# about 16 minutes to build here), pinned, in a venv outside the clone.
+wasmtime_py=51.0.0
+if [ "$("$tools/wasmtime-py/bin/pip" show wasmtime 2>/dev/null | awk '/^Version:/ {print $2}')" != "$wasmtime_py" ]; then
+  echo "tools: installing the wasmtime $wasmtime_py runtime (PyPI) for the WASI tests"
+  python3 -c 'import ensurepip' 2>/dev/null || apt_install python3-venv
+  rm -rf "$tools/wasmtime-py"
+  python3 -m venv "$tools/wasmtime-py"
+  "$tools/wasmtime-py/bin/pip" install --quiet "wasmtime==$wasmtime_py"
+fi
+echo "tools: chromium $(chromium --version | awk '{print $2}'), wasm-bindgen $bindgen_version, wasm-opt $(tests/browser/node_modules/.bin/wasm-opt --version | awk '{print $3}'), wasmtime (PyPI) $wasmtime_py"
