@@ -8,7 +8,7 @@ import * as serial from './serial.js';
 const $ = (id) => document.getElementById(id);
 const state = {
   client: null, encoder: null, config: null, cfgText: null, configName: null, map: null, places: [],
-  mapBytes: null, latest: null, sector: null, sectorAxes: null, query: [], current: null,
+  latest: null, sector: null, sectorAxes: null, query: [], current: null,
   live: null, turntable: null, namedPlaces: [], baseMap: null, busy: false,
   stats: { frames: 0, workerMs: 0, started: 0, firstMatchMs: null },
 };
@@ -71,7 +71,6 @@ async function setMap(map) {
   if (state.map) await state.client.free(state.map);
   state.map = map;
   state.places = await state.client.mapPlaces(map);
-  state.mapBytes = null;
   $('download-map').disabled = false;
   $('map-info').textContent = `map: ${map.length} places, ${map.dim}-d descriptors${map.isCompact ? ' (compact)' : ''}, encoder ${map.encoderLabel ?? 'unknown'}`;
   redrawTrajectory();

@@ -1,6 +1,5 @@
 // Fake Web Serial for the page's tests and benchmarks, installed with page.addInitScript before
-// the page's scripts run (so it is serialised: no closures over this module).
-// Fake Web Serial, installed before the page's scripts: requestPort hands out the ports the test
+// the page's scripts run (so it is serialised: no closures over this module). requestPort hands out the ports the test
 // queued with window.__queuePort(spec). CLI ports answer each line as `answer(line)` says; data
 // ports replay byte files in random-size chunks, pausing at `gate` until window.__release().
 export const fakeSerial = () => {

@@ -72,6 +72,8 @@ pub fn run(args: StreamArgs) -> Result<()> {
     let stdout = std::io::stdout();
     let mut out = stdout.lock();
     let mut failed_frames = 0u64;
+    // Set when stdout fails: that ends the stream, where a frame the chain refuses does not.
+    let stdout_error = std::cell::Cell::new(None::<std::io::Error>);
     let mut emit = |f: mmplace::FrameOutput<'_>| -> Result<(), mmplace::Error> {
         let t = f.timings.unwrap_or_default();
         let line = serde_json::json!({
@@ -81,8 +83,11 @@ pub fn run(args: StreamArgs) -> Result<()> {
             "latency_ms": { "heatmap": t.heatmap_ms, "encoder": t.encoder_ms, "match": t.match_ms,
                             "total": t.heatmap_ms + t.encoder_ms + t.match_ms },
         });
-        // A closed stdout ends the stream (as `head` would want); the error says so.
-        writeln!(out, "{line}").map_err(|e| mmplace::Error::Io(format!("writing to stdout: {e}")))
+        writeln!(out, "{line}").map_err(|e| {
+            let message = format!("writing to stdout: {e}");
+            stdout_error.set(Some(e));
+            mmplace::Error::Io(message)
+        })
     };
     let mut stdin = std::io::stdin().lock();
     let mut buf = vec![0u8; 64 * 1024];
@@ -93,17 +98,20 @@ pub fn run(args: StreamArgs) -> Result<()> {
             Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
             Err(e) => return Err(e).context("reading stdin"),
         };
+        // A frame the chain cannot take (an all-zero heatmap, say) is reported and counted; the
+        // stream goes on. A closed stdout (as `head` closes it) stops it.
         if let Err(e) = pipeline.push(&buf[..n], &mut emit) {
-            // A frame the chain cannot take (an all-zero heatmap, say) is reported and counted;
-            // the stream goes on. A closed stdout stops it.
-            if matches!(&e, mmplace::Error::Io(m) if m.starts_with("writing to stdout")) {
-                return Err(e.into());
+            if let Some(io) = stdout_error.take() {
+                return Err(io).context("writing to stdout");
             }
             failed_frames += 1;
             eprintln!("mmplace stream: a frame was skipped: {e}");
         }
     }
     if let Err(e) = pipeline.finish(&mut emit) {
+        if let Some(io) = stdout_error.take() {
+            return Err(io).context("writing to stdout");
+        }
         failed_frames += 1;
         eprintln!("mmplace stream: the last frame was skipped: {e}");
     }
