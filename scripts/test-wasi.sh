@@ -2,10 +2,10 @@
 # The gateway module under wasmtime (scripts/wasmtime-host.py on PyPI's wasmtime runtime, installed
 # by scripts/tools.sh), against the native CLI on the same inputs:
 # - `stream` on a capture and on a UART stream with garbage: the same frames, matches and counters,
-#   squared distances within 1e-5 (latencies differ);
-# - `heatmap`: the same .npy heatmaps within 1e-5; `index build` and `query`: a map built by
-#   either, queried by the other with the same frames, gives each frame its own entry at a
-#   distance under 1e-5 (descriptors within 1e-5), and the same matches as native;
+#   descriptors within 1e-5, squared distances within 1e-5 (latencies differ);
+# - `heatmap`: the same .npy heatmaps within 1e-5; `index build` and `query`: the same matches
+#   as native, and a map built by either, queried by the other with its own frames, gives each
+#   frame its own entry and pose;
 # - bad input: a wrong --format, garbage, a truncated frame, an empty and a closed pipe, a
 #   missing or unreachable map: a clear error or a counted frame, never a trap;
 # - an endless stream: 10 000 UART frames (garbage and cut frames among them) through a pipe, the
@@ -42,6 +42,9 @@ for n, w in zip(native, wasi):
         assert n == w, f"{name}: counters differ: {n} vs {w}"
         continue
     assert n["frame"] == w["frame"], (n["frame"], w["frame"])
+    if "descriptor" in n:
+        dn, dw = n["descriptor"], w["descriptor"]
+        assert len(dn) == len(dw) > 0 and max(abs(a - b) for a, b in zip(dn, dw)) <= 1e-5, f"{name} frame {n['frame']}: descriptors differ"
     assert [m["entry"] for m in n["top"]] == [m["entry"] for m in w["top"]], f"{name} frame {n['frame']}: matches differ"
     for a, b in zip(n["top"], w["top"]):
         keys = ("sequence", "frame", "x_m", "y_m", "yaw_deg")
@@ -60,13 +63,13 @@ stream_both() { # name stdin-file args...
   compare_jsonl "$work/$name.native.jsonl" "$work/$name.wasi.jsonl" "stream $name"
 }
 
-stream_both capture "$fixtures/paper_targets.bin" --radar-config "$fixtures/paper_targets.cfg" --map "$fixtures/map.bin" --top 3
+stream_both capture "$fixtures/paper_targets.bin" --radar-config "$fixtures/paper_targets.cfg" --map "$fixtures/map.bin" --top 3 --descriptor
 # The TI demo stream for the same radar, frames written by the bench command's encoder of the
 # format, with garbage between them.
 "$native" bench pipeline --radar-config "$fixtures/paper_targets.cfg" --write-inputs "$work" --runs 1 --frames 1 --map-entries 1 --json > /dev/null
 python3 -c 'import sys; b = open(sys.argv[1], "rb").read(); open(sys.argv[2], "wb").write(b[:120000] + b"U" * 333 + b[120000:320000])' \
   "$work/uart.bin" "$work/uart-garbage.bin"
-stream_both uart "$work/uart-garbage.bin" --format uart --radar-config "$fixtures/paper_targets.cfg" --map "$fixtures/map.bin"
+stream_both uart "$work/uart-garbage.bin" --format uart --radar-config "$fixtures/paper_targets.cfg" --map "$fixtures/map.bin" --descriptor
 
 # heatmap: every frame of the capture as .npy, native and in the module.
 mkdir -p "$work/heatmaps-native" "$work/heatmaps-wasi"
@@ -115,11 +118,13 @@ for path in sys.argv[1:]:
     for line in open(path):
         q = json.loads(line)
         best = q["best"]
-        # The frame's own entry, the pose the poses file gave it, at the descriptors' difference.
+        # The frame's own entry and the pose the poses file gave it. (The distance is computed as
+        # sqrt(2 - 2 a·b) in f32, which cannot resolve less than ~5e-4; the descriptors' own
+        # difference is checked on `stream --descriptor` above.)
         assert best["frame"] == q["frame"], (path, q)
         assert abs(best["x_m"] - 3 * q["frame"]) < 1e-9 and abs(best["yaw_deg"] - 10 * q["frame"]) < 1e-9, (path, q)
-        assert best["distance"] < 1e-5, f"{path}: frame {q['frame']}: native and wasm descriptors {best['distance']} apart"
-print("test-wasi: maps built natively and under wasmtime hold the same descriptors within 1e-5")
+        assert best["distance"] < 2e-3, f"{path}: frame {q['frame']}: native and wasm descriptors {best['distance']} apart"
+print("test-wasi: a map built natively matches the module's frames to themselves, and the other way round")
 PY
 
 # Bad input: an error that says what, or a counted frame; never a trap (exit 134) or a panic.
@@ -138,7 +143,7 @@ expect() { # name want-rc stderr-pattern command...
 }
 expect "wrong --format" 2 "invalid value 'radar'" wasi "$work/mmplace.cwasm" stream --format radar < /dev/null
 expect "missing map" 1 "cannot read map work/none.mmpmap" wasi "$work/mmplace.cwasm" stream --map work/none.mmpmap < /dev/null
-expect "map outside the preopened directories" 1 "cannot read map /etc/passwd" wasi "$work/mmplace.cwasm" stream --map /etc/passwd < /dev/null
+expect "map outside the preopened directories" 1 "sees only the directories given with --dir" wasi "$work/mmplace.cwasm" stream --map /etc/passwd < /dev/null
 printf 'not a map' > "$work/bad.mmpmap"
 expect "corrupt map" 1 "work/bad.mmpmap" wasi "$work/mmplace.cwasm" stream --map work/bad.mmpmap < /dev/null
 head -c 100000 /dev/urandom | tr -d '\002' > "$work/garbage.bin"
@@ -184,6 +189,7 @@ for n in (1000, 10000):
     c = json.loads(lines[-1])["counters"]
     assert c["frames"] == expected["frames"] == len(lines) - 1, (n, c, expected)
     assert c["frame_number_gaps"] == expected["frame_number_gaps"], (n, c, expected)
+    assert c["damaged_frames"] == expected["cut_frames"] > 0, (n, c, expected)
     assert c["dropped_bytes"] >= expected["garbage_bytes"], (n, c, expected)
     report = json.load(open(f"{work}/report-{n}.json"))
     memory[n] = report["memory_bytes"]

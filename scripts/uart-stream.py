@@ -7,7 +7,7 @@ frame numbers 1, 2, …, and, from a fixed seed, garbage between frames and trun
 
 Every K-th frame (K > 0) is preceded by 1–64 garbage bytes, or cut short at a random point;
 what the decoder must then report is printed as JSON on stderr: frames that arrive whole, the
-frame-number gaps the cut frames leave, the garbage bytes written.
+frame-number gaps the cut frames leave, the cut frames, the garbage bytes written.
 """
 import argparse
 import json
@@ -33,7 +33,7 @@ def main():
     frame = bytearray(data[:total])
     rng = random.Random(1)
     out = sys.stdout.buffer
-    whole = gaps = garbage = 0
+    whole = gaps = garbage = cut = 0
     last_whole = 0
     for number in range(1, a.frames + 1):
         if a.garbage_every and number % a.garbage_every == 0:
@@ -45,13 +45,14 @@ def main():
         # Never cut the last frame: the stream's end flushes what is buffered.
         if a.truncate_every and number % a.truncate_every == 0 and number < a.frames:
             out.write(frame[: rng.randint(48, total - 1)])
+            cut += 1
             continue
         out.write(frame)
         gaps += number - last_whole - 1
         last_whole = number
         whole += 1
     out.flush()
-    print(json.dumps({"frames": whole, "frame_number_gaps": gaps, "garbage_bytes": garbage}), file=sys.stderr)
+    print(json.dumps({"frames": whole, "frame_number_gaps": gaps, "cut_frames": cut, "garbage_bytes": garbage}), file=sys.stderr)
 
 
 if __name__ == "__main__":

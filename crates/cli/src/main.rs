@@ -66,7 +66,20 @@ fn main() -> std::process::ExitCode {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");
+            if cfg!(target_os = "wasi") && not_found(&e) {
+                // WASI gives a module no file system but the preopened directories, and a path
+                // outside them reads as missing.
+                eprintln!(
+                    "note: under wasmtime the module sees only the directories given with --dir \
+                     (`wasmtime run --dir maps mmplace.wasm … --map maps/route.mmpmap`)"
+                );
+            }
             std::process::ExitCode::FAILURE
         }
     }
+}
+
+/// Whether a file was not found somewhere in the error's chain.
+fn not_found(e: &anyhow::Error) -> bool {
+    e.chain().filter_map(|c| c.downcast_ref::<std::io::Error>()).any(|io| io.kind() == std::io::ErrorKind::NotFound)
 }

@@ -125,3 +125,53 @@ fn a_wrong_format_is_refused_with_the_choices() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("capture") && err.contains("uart"), "{err}");
 }
+
+#[test]
+fn descriptors_on_the_line_are_the_ones_the_map_search_measured() {
+    // A map of the capture's own frames; streamed again with --descriptor, every distance the
+    // search reports must be the plain Euclidean distance between the frames' descriptors.
+    let (cfg, bin) = (fixture("browser/paper_targets.cfg"), fixture("browser/paper_targets.bin"));
+    let (cfg, bin) = (cfg.to_str().unwrap(), bin.to_str().unwrap());
+    let dir = tempfile::tempdir().unwrap();
+    let poses = dir.path().join("poses.txt");
+    std::fs::write(&poses, "f0 0 0 0 0\nf1 1 3 0 10\nf2 2 6 0 20\n").unwrap();
+    let map = dir.path().join("own.mmpmap");
+    ok(&mmplace(&[
+        "index",
+        "build",
+        "--capture",
+        bin,
+        "--radar-config",
+        cfg,
+        "--poses",
+        poses.to_str().unwrap(),
+        "--out",
+        map.to_str().unwrap(),
+    ]));
+    let capture = std::fs::read(bin).unwrap();
+    let o = stream(&["--radar-config", cfg, "--map", map.to_str().unwrap(), "--top", "3", "--descriptor"], &capture);
+    ok(&o);
+    let got = lines(&o);
+    let descriptors: Vec<Vec<f64>> = got[..3]
+        .iter()
+        .map(|l| l["descriptor"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect())
+        .collect();
+    for (i, line) in got[..3].iter().enumerate() {
+        assert!(descriptors[i].len() >= 16 && descriptors[i] != descriptors[(i + 1) % 3]);
+        assert_eq!(line["best"]["frame"], i, "each frame finds itself first");
+        for m in line["top"].as_array().unwrap() {
+            let j = m["frame"].as_u64().unwrap() as usize;
+            let naive: f64 =
+                descriptors[i].iter().zip(&descriptors[j]).map(|(a, b)| (a - b) * (a - b)).sum::<f64>().sqrt();
+            let reported = m["distance"].as_f64().unwrap();
+            // The search's sqrt(|q|² + |x|² − 2 q·x) in f32 resolves no better than ~5e-4.
+            assert!(
+                (naive - reported).abs() < 1e-3,
+                "frame {i} to {j}: {reported} reported, {naive} from the descriptors"
+            );
+        }
+    }
+    // Without the flag there is no descriptor on the line.
+    let o = stream(&["--radar-config", cfg], &capture);
+    assert!(lines(&o)[0].get("descriptor").is_none());
+}

@@ -41,6 +41,9 @@ pub struct StreamArgs {
     /// Matches per frame.
     #[arg(long, default_value_t = 5)]
     top: usize,
+    /// Also write each frame's descriptor (`"descriptor": [...]`), to match elsewhere.
+    #[arg(long)]
+    descriptor: bool,
 }
 
 /// Milliseconds since the first reading: the pipeline's stage clock.
@@ -71,18 +74,22 @@ pub fn run(args: StreamArgs) -> Result<()> {
 
     let stdout = std::io::stdout();
     let mut out = stdout.lock();
+    let with_descriptor = args.descriptor;
     let mut failed_frames = 0u64;
     // Set when stdout fails: that ends the stream, where a frame the chain refuses does not.
     let stdout_error = std::cell::Cell::new(None::<std::io::Error>);
     let mut emit = |f: mmplace::FrameOutput<'_>| -> Result<(), mmplace::Error> {
         let t = f.timings.unwrap_or_default();
-        let line = serde_json::json!({
+        let mut line = serde_json::json!({
             "frame": f.index,
             "best": f.matches.first(),
             "top": f.matches,
             "latency_ms": { "heatmap": t.heatmap_ms, "encoder": t.encoder_ms, "match": t.match_ms,
                             "total": t.heatmap_ms + t.encoder_ms + t.match_ms },
         });
+        if with_descriptor {
+            line["descriptor"] = serde_json::json!(f.descriptor);
+        }
         writeln!(out, "{line}").map_err(|e| {
             let message = format!("writing to stdout: {e}");
             stdout_error.set(Some(e));
