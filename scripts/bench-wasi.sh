@@ -14,7 +14,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 source scripts/env.sh
-rounds=5
+rounds=9
 [ "${1:-}" = --rounds ] && rounds=$2
 python="${XDG_CACHE_HOME:-$HOME/.cache}/mmplace/tools/wasmtime-py/bin/python"
 [ -x "$python" ] || { echo "bench-wasi: no wasmtime host at $python; run bash scripts/tools.sh" >&2; exit 1; }
@@ -54,8 +54,8 @@ startup cold "$module" 3
 startup precompiled "$work/mmplace.cwasm" 7 --allow-precompiled
 
 for model in default paper; do
-  args=(bench pipeline --runs 3 --frames 10 --json)
-  [ $model = paper ] && args+=(--model "$work/paper.onnx" --frames 5)
+  args=(bench pipeline --runs 3 --json)
+  if [ $model = paper ]; then args+=(--model "$work/paper_64x768.onnx" --frames 5); else args+=(--frames 20); fi
   guest=("${args[@]//$work/work}")
   : > "$work/native-$model.jsonl"
   : > "$work/wasi-$model.jsonl"

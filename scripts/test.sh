@@ -26,8 +26,6 @@ for target in wasm32-unknown-unknown wasm32-wasip1; do
   cargo check --locked -p mmplace-core -p mmplace-viz -p mmplace-sim -p mmplace-model -p mmplace-index \
     -p mmplace-eval -p mmplace-dataset -p mmplace --target "$target"
 done
-# The CLI without training is what the WASI gateway builds on.
-cargo check --locked -p mmplace-cli --no-default-features --target wasm32-wasip1
 # The browser package's own code, lints included (its browser tests exist only for wasm).
 cargo clippy --locked -p mmplace-wasm --target wasm32-unknown-unknown --all-targets -- -D warnings
 # The encoder's relaxed-SIMD code path (the package's second build, scripts/build-wasm.sh).
@@ -35,7 +33,9 @@ CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUSTFLAGS="$CARGO_TARGET_WASM32_UNKNOWN_UNKN
   cargo clippy --locked -p mmplace-model --target wasm32-unknown-unknown --target-dir "$CARGO_TARGET_DIR/relaxed-simd" -- -D warnings
 
 step "WASI: the gateway module under wasmtime"
-# The CLI built for wasm32-wasip1 streams a capture and a UART stream as the native CLI does.
+# The CLI built for wasm32-wasip1 without training (pkg/wasi's build) gives the native CLI's
+# output for stream, heatmap, index build and query, never traps on bad input, streams 10 000
+# frames in bounded memory; then core's, the index's and the facade's tests under wasmtime.
 bash scripts/test-wasi.sh "$CARGO_TARGET_DIR/debug/mmplace"
 
 step "browser: the package and the page in headless chromium"
