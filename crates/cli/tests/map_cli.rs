@@ -58,6 +58,21 @@ fn eval_from_captures_equals_eval_from_heatmaps_and_recognises_places() {
     // PCA keeps at most as many components as the map has entries (136 here), at most 248.
     let entries = c["sequences"][0]["map_entries"].as_u64().unwrap();
     assert_eq!(c["sequences"][0]["bytes_per_entry"].as_u64().unwrap(), entries.min(248) + 4);
+    // The descriptor that learns nothing, by name; its wrong top-1 matches are counted as hubs.
+    for (method, d) in [("pooled-log", "d"), ("pooled-linear", "e")] {
+        let p = eval(&data, &dir.path().join(d), &["--method", method]);
+        assert_eq!(p["method"], method);
+        assert!(p["model"].as_str().unwrap().contains("no learning"), "{}", p["model"]);
+        let seq = &p["sequences"][0];
+        let (queries, r1) =
+            (seq["report"]["queries"].as_f64().unwrap(), seq["report"]["recall"][0][1].as_f64().unwrap());
+        assert!(r1 > 0.5, "{method}: recall@1 {r1}");
+        let wrong = seq["hubness"]["wrong"].as_f64().unwrap();
+        assert_eq!(wrong, (queries * (1.0 - r1)).round(), "{method}: wrong top-1 matches vs recall@1");
+        let hubs: u64 = seq["hubness"]["wrong_hubs"].as_array().unwrap().iter().map(|h| h[1].as_u64().unwrap()).sum();
+        let share = seq["hubness"]["wrong_top5_share"].as_f64().unwrap();
+        assert!(wrong == 0.0 && share == 0.0 || (share - hubs as f64 / wrong).abs() < 1e-9);
+    }
 }
 
 #[test]

@@ -50,6 +50,52 @@ pub struct Evaluation {
     /// From each wrong query to its top-1 match.
     #[serde(skip)]
     pub wrong_links: Vec<((f64, f64), (f64, f64))>,
+    /// How concentrated the top-1 matches are on a few map entries.
+    pub hubness: Hubness,
+}
+
+/// Hub descriptors: map entries that are the top-1 match of many queries (near-empty scenes at
+/// a route's ends, say). Counted over all queries and over the wrong ones.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct Hubness {
+    /// The most queries any one entry is the top-1 match of.
+    pub max_top1_in_degree: usize,
+    /// Queries whose top-1 match is wrong.
+    pub wrong: usize,
+    /// Distinct map entries those wrong matches point at.
+    pub wrong_distinct_entries: usize,
+    /// Share of the wrong matches that point at the 5 entries most pointed at.
+    pub wrong_top5_share: f64,
+    /// Those entries, with how many wrong matches each took, most first.
+    pub wrong_hubs: Vec<(usize, usize)>,
+}
+
+impl Hubness {
+    /// From each query's top-1 entry and whether it was right.
+    pub fn from_top1(top1: &[(usize, bool)]) -> Self {
+        let counts = |wrong_only: bool| {
+            let mut c = std::collections::BTreeMap::<usize, usize>::new();
+            for &(entry, correct) in top1 {
+                if !(wrong_only && correct) {
+                    *c.entry(entry).or_default() += 1;
+                }
+            }
+            let mut v: Vec<(usize, usize)> = c.into_iter().collect();
+            v.sort_by(|a, b| b.1.cmp(&a.1).then(a.0.cmp(&b.0)));
+            v
+        };
+        let all = counts(false);
+        let wrong = counts(true);
+        let n_wrong: usize = wrong.iter().map(|e| e.1).sum();
+        let top5: usize = wrong.iter().take(5).map(|e| e.1).sum();
+        Hubness {
+            max_top1_in_degree: all.first().map_or(0, |e| e.1),
+            wrong: n_wrong,
+            wrong_distinct_entries: wrong.len(),
+            wrong_top5_share: if n_wrong == 0 { 0.0 } else { top5 as f64 / n_wrong as f64 },
+            wrong_hubs: wrong.into_iter().take(5).collect(),
+        }
+    }
 }
 
 /// Evaluate: map from `input.map_*` in the store `index`, every query ranked, correct within
@@ -81,6 +127,7 @@ pub fn evaluate(input: EvalInput<'_>, index: IndexKind, radius_m: f64) -> Result
     let mut outcomes = Vec::with_capacity(n);
     let mut without_positive = 0;
     let (mut correct_xy, mut wrong_xy, mut wrong_links) = (Vec::new(), Vec::new(), Vec::new());
+    let mut top1 = Vec::with_capacity(n);
     for (k, (query, matches)) in input.query_poses.iter().zip(&results).enumerate() {
         let q = [query.x_m, query.y_m];
         let ranked: Vec<([f64; 2], f32)> =
@@ -91,6 +138,9 @@ pub fn evaluate(input: EvalInput<'_>, index: IndexKind, radius_m: f64) -> Result
             o.rotation_deg = off.get(k).map(|o| o.1);
         }
         without_positive += usize::from(!map.places().iter().any(|p| p.pose.distance_m(query) <= radius_m));
+        if let Some(m) = matches.first() {
+            top1.push((m.entry, o.top1_correct()));
+        }
         if o.top1_correct() {
             correct_xy.push((q[0], q[1]));
         } else {
@@ -109,5 +159,26 @@ pub fn evaluate(input: EvalInput<'_>, index: IndexKind, radius_m: f64) -> Result
         correct_xy,
         wrong_xy,
         wrong_links,
+        hubness: Hubness::from_top1(&top1),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Hubness;
+
+    #[test]
+    fn hubs_are_counted_from_the_wrong_matches() {
+        // Entry 9 takes 4 wrong matches, 3 takes 2, 1..=5 one each; entry 0 is right 6 times.
+        let mut top1 = vec![(0, true); 6];
+        top1.extend([(9, false); 4]);
+        top1.extend([(3, false); 2]);
+        top1.extend((1..=5).filter(|&e| e != 3).map(|e| (e, false)));
+        let h = Hubness::from_top1(&top1);
+        assert_eq!(h.max_top1_in_degree, 6);
+        assert_eq!((h.wrong, h.wrong_distinct_entries), (10, 6));
+        assert_eq!(h.wrong_hubs, vec![(9, 4), (3, 2), (1, 1), (2, 1), (4, 1)]);
+        assert!((h.wrong_top5_share - 9.0 / 10.0).abs() < 1e-12);
+        assert_eq!(Hubness::from_top1(&[(0, true)]).wrong_top5_share, 0.0);
+    }
 }

@@ -54,7 +54,7 @@ mod progress;
 mod source;
 
 pub use error::Error;
-pub use eval::{EvalInput, Evaluation, RETRIEVED, evaluate};
+pub use eval::{EvalInput, Evaluation, Hubness, RETRIEVED, evaluate};
 pub use map::{IndexKind, MapBuilder, Matcher, PlaceMatch, PosePrior, encoder_recorded, map_encoder};
 pub use pipeline::{Clock, Embedder, FrameOutput, Pipeline, PipelineOptions, StageTimings};
 pub use progress::{Event, quiet};

@@ -14,6 +14,7 @@
 pub mod conv_pool;
 pub mod onnx_writer;
 pub mod pool;
+pub mod pooled;
 
 use mmplace_core::heatmap::Heatmap;
 

@@ -9,7 +9,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 use mmplace_sim::dataset;
 
-use crate::commands::eval::{EvalSettings, IndexArg, evaluate_sequence, markdown};
+use crate::commands::eval::{Describer, EvalSettings, IndexArg, evaluate_sequence, markdown};
 use crate::commands::simulate::generate_dataset;
 use crate::output::write_bytes;
 use crate::pipeline::{Source, load_encoder};
@@ -62,6 +62,7 @@ pub fn run(args: DemoArgs) -> Result<()> {
         "2/3 {model_name}: {}×{} heatmaps → {}-d descriptors; IF capture → heatmap → descriptor → map → match",
         c.angle_bins, c.range_bins, c.descriptor_dim
     );
+    let method = Describer::Encoder(encoder);
     std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
     let settings = EvalSettings {
         index: args.index.kind(248),
@@ -77,7 +78,7 @@ pub fn run(args: DemoArgs) -> Result<()> {
     for sp in plan.sequences.iter().filter(|s| s.role == dataset::Role::Test) {
         let seq = mmplace_dataset::open_sequence(&data, sp.index)?;
         frames += seq.frames.len();
-        results.push(evaluate_sequence(&seq, &encoder, &settings)?);
+        results.push(evaluate_sequence(&seq, &method, &settings)?);
     }
     let pipeline_s = t1.elapsed().as_secs_f64();
     eprintln!("3/3 results");

@@ -10,11 +10,86 @@ use mmplace::{EvalInput, Place, Pose, evaluate};
 use mmplace_dataset::{Sequence, open_sequence, test_sequences};
 use mmplace_eval::{Report, TableRow, markdown_table};
 use mmplace_model::Encoder;
+use mmplace_model::pooled::{PooledDescriptor, PooledScale};
 use mmplace_viz::{Scatter, Segments, Series, line_plot_png, top_down_png};
+use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::output::{write_bytes, write_npy_f32};
-use crate::pipeline::{Source, embed_all, input_size, load_encoder, model_inputs};
+use crate::pipeline::{Source, bar, embed_all, input_size, load_encoder, model_inputs};
+
+/// What makes the descriptors.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MethodArg {
+    /// The encoder (--model, or the shipped one).
+    Encoder,
+    /// No learning: ln(1 + h / median) averaged in 4 × 8 blocks over 64 angle × the first 512
+    /// range bins, mean removed, L2-normalised.
+    PooledLog,
+    /// No learning: the same pooling of the encoder's linear input (÷ max).
+    PooledLinear,
+}
+
+/// A descriptor method, ready to describe frames.
+#[derive(Debug)]
+pub enum Describer {
+    /// A trained (or any) encoder.
+    Encoder(Encoder),
+    /// A descriptor that learns nothing.
+    Pooled(PooledDescriptor),
+}
+
+impl Describer {
+    /// The method `method` asks for (`model` for the encoder), with its label.
+    pub fn load(method: MethodArg, model: Option<&Path>) -> Result<(Self, String)> {
+        let pooled =
+            |scale, name: &str| (Describer::Pooled(PooledDescriptor::new(scale)), format!("{name} (no learning)"));
+        Ok(match method {
+            MethodArg::Encoder => {
+                let (encoder, label) = load_encoder(model)?;
+                (Describer::Encoder(encoder), label)
+            }
+            MethodArg::PooledLog => pooled(PooledScale::LogOverMedian, "pooled-log"),
+            MethodArg::PooledLinear => pooled(PooledScale::Linear, "pooled-linear"),
+        })
+    }
+
+    /// The model input size (angle, range) it takes.
+    pub fn input_size(&self) -> (usize, usize) {
+        match self {
+            Describer::Encoder(e) => input_size(e),
+            Describer::Pooled(p) => (p.angle_bins, p.range_bins),
+        }
+    }
+
+    /// Descriptor length.
+    pub fn dim(&self) -> usize {
+        match self {
+            Describer::Encoder(e) => e.contract().descriptor_dim,
+            Describer::Pooled(p) => p.dim(),
+        }
+    }
+
+    /// Descriptors of `inputs`, end to end.
+    pub fn describe_all(&self, inputs: &[Vec<f32>], what: &str) -> Result<Vec<f32>> {
+        match self {
+            Describer::Encoder(e) => embed_all(e, inputs, what),
+            Describer::Pooled(p) => {
+                let pb = bar(inputs.len(), what.to_string());
+                let out = inputs
+                    .par_iter()
+                    .map(|x| {
+                        pb.inc(1);
+                        p.describe(x)
+                    })
+                    .collect::<Result<Vec<_>, _>>()?;
+                pb.finish_and_clear();
+                Ok(out.concat())
+            }
+        }
+    }
+}
 
 /// Index stores on the command line.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize)]
@@ -45,6 +120,9 @@ pub struct EvalArgs {
     /// Encoder (ONNX) [default: the shipped model].
     #[arg(long)]
     pub model: Option<PathBuf>,
+    /// What makes the descriptors: the encoder, or a descriptor that learns nothing.
+    #[arg(long, value_enum, default_value_t = MethodArg::Encoder)]
+    pub method: MethodArg,
     /// Descriptor store.
     #[arg(long, value_enum, default_value_t = IndexArg::Exact)]
     pub index: IndexArg,
@@ -102,22 +180,24 @@ pub struct SequenceResult {
     pub report: Report,
     /// Bytes per map entry in the chosen store.
     pub bytes_per_entry: usize,
+    /// How concentrated the top-1 matches are.
+    pub hubness: mmplace::Hubness,
 }
 
-/// Evaluate one sequence with `encoder`; also writes its pictures under `settings.out`.
-pub fn evaluate_sequence(seq: &Sequence, encoder: &Encoder, settings: &EvalSettings) -> Result<SequenceResult> {
+/// Evaluate one sequence with `method`; also writes its pictures under `settings.out`.
+pub fn evaluate_sequence(seq: &Sequence, method: &Describer, settings: &EvalSettings) -> Result<SequenceResult> {
     let split = seq.test_split(settings.map_fraction);
     if split.database.is_empty() || split.queries.is_empty() {
         bail!("{}: {} map and {} query frames", seq.name, split.database.len(), split.queries.len());
     }
-    let db_inputs = model_inputs(seq, &split.database, input_size(encoder), settings.source)?;
-    let db = embed_all(encoder, &db_inputs, &format!("{} map", seq.name))?;
+    let db_inputs = model_inputs(seq, &split.database, method.input_size(), settings.source)?;
+    let db = method.describe_all(&db_inputs, &format!("{} map", seq.name))?;
     drop(db_inputs);
-    let q_inputs = model_inputs(seq, &split.queries, input_size(encoder), settings.source)?;
-    let queries = embed_all(encoder, &q_inputs, &format!("{} queries", seq.name))?;
+    let q_inputs = model_inputs(seq, &split.queries, method.input_size(), settings.source)?;
+    let queries = method.describe_all(&q_inputs, &format!("{} queries", seq.name))?;
     drop(q_inputs);
 
-    let dim = encoder.contract().descriptor_dim;
+    let dim = method.dim();
     let out = &settings.out;
     if settings.save_descriptors {
         let xy = |ids: &[usize]| -> Vec<f32> {
@@ -177,6 +257,7 @@ pub fn evaluate_sequence(seq: &Sequence, encoder: &Encoder, settings: &EvalSetti
         map_entries: ev.map_entries,
         bytes_per_entry: ev.bytes_per_entry,
         report: ev.report,
+        hubness: ev.hubness,
     })
 }
 
@@ -197,9 +278,30 @@ pub fn markdown(results: &[SequenceResult], title: &str) -> String {
     markdown_table(title, &rows)
 }
 
+/// How concentrated each sequence's wrong top-1 matches are (hub descriptors), as Markdown.
+pub fn hub_table(results: &[SequenceResult]) -> String {
+    let mut md = String::from(
+        "\n| sequence | wrong top-1 | on entries | on the 5 most hit | most hit (entry: wrong) | max top-1 in-degree |\n|---|---|---|---|---|---|\n",
+    );
+    for r in results {
+        let h = &r.hubness;
+        let hubs: Vec<String> = h.wrong_hubs.iter().map(|(e, n)| format!("{e}: {n}")).collect();
+        md.push_str(&format!(
+            "| {} | {} | {} | {:.0} % | {} | {} |\n",
+            r.name,
+            h.wrong,
+            h.wrong_distinct_entries,
+            100.0 * h.wrong_top5_share,
+            hubs.join(", "),
+            h.max_top1_in_degree
+        ));
+    }
+    md
+}
+
 /// Run `mmplace eval`.
 pub fn run(args: EvalArgs) -> Result<()> {
-    let (encoder, label) = load_encoder(args.model.as_deref())?;
+    let (method, label) = Describer::load(args.method, args.model.as_deref())?;
     let sequences = chosen_sequences(&args.dataset, args.sequences.as_deref())?;
     if sequences.is_empty() {
         bail!("no sequences to evaluate in {}", args.dataset.display());
@@ -222,18 +324,27 @@ pub fn run(args: EvalArgs) -> Result<()> {
                 seq.name, seq.unposed_heatmaps
             );
         }
-        let r = evaluate_sequence(&seq, &encoder, &settings)?;
+        let r = evaluate_sequence(&seq, &method, &settings)?;
+        let h = &r.hubness;
         eprintln!(
-            "{}: recall@1 {:.3}  @5 {:.3}  @10 {:.3}  max F1 {:.3}",
-            r.name, r.report.recall[0].1, r.report.recall[1].1, r.report.recall[2].1, r.report.max_f1
+            "{}: recall@1 {:.3}  @5 {:.3}  @10 {:.3}  max F1 {:.3}; {} wrong top-1 on {} entries, {:.0} % on the 5 most hit",
+            r.name,
+            r.report.recall[0].1,
+            r.report.recall[1].1,
+            r.report.recall[2].1,
+            r.report.max_f1,
+            h.wrong,
+            h.wrong_distinct_entries,
+            100.0 * h.wrong_top5_share
         );
         results.push(r);
     }
     let title = format!("{} with {label} ({:?} index)", args.dataset.display(), args.index);
-    let md = markdown(&results, &title);
+    let mut md = markdown(&results, &title);
+    md.push_str(&hub_table(&results));
     println!("{md}");
     write_bytes(&args.out.join("eval.md"), md.as_bytes())?;
-    let doc = serde_json::json!({ "dataset": args.dataset, "model": label, "index": args.index, "source": format!("{:?}", args.source), "sequences": results });
+    let doc = serde_json::json!({ "dataset": args.dataset, "method": args.method, "model": label, "index": args.index, "source": format!("{:?}", args.source), "sequences": results });
     write_bytes(&args.out.join("eval.json"), serde_json::to_string_pretty(&doc)?.as_bytes())?;
     eprintln!("wrote {}/eval.md, eval.json and the PR/trajectory pictures", args.out.display());
     Ok(())
