@@ -13,6 +13,9 @@ pub enum PooledScale {
     /// `ln(1 + h / median(h))`: the dynamic range compressed, the noise floor at ≈ ln 2, and the
     /// frame's overall gain gone (so it does not matter that the input was divided by its max).
     LogOverMedian,
+    /// `ln(1 + h / mean(h))`: as above with the mean, which a graph computes without a sort
+    /// (ONNX ReduceMean) but strong targets pull up.
+    LogOverMean,
     /// The input as it is (linear, ÷ max): the encoder's own input representation.
     Linear,
 }
@@ -64,6 +67,13 @@ impl PooledDescriptor {
                 let median = positive_median(input)
                     .ok_or_else(|| ModelError::Input("the heatmap is all zero: nothing to scale by".into()))?;
                 input.iter().map(|&v| (v / median).ln_1p()).collect()
+            }
+            PooledScale::LogOverMean => {
+                let mean = (input.iter().map(|&v| f64::from(v)).sum::<f64>() / input.len() as f64) as f32;
+                if mean <= 0.0 {
+                    return Err(ModelError::Input("the heatmap is all zero: nothing to scale by".into()));
+                }
+                input.iter().map(|&v| (v / mean).ln_1p()).collect()
             }
         };
         let (pa, pr) = (a / self.angle_pool, r / self.range_pool);

@@ -10,9 +10,11 @@ fn reference(p: &PooledDescriptor, x: &[f32]) -> Vec<f64> {
     let mut sorted: Vec<f64> = x.iter().map(|&v| f64::from(v)).collect();
     sorted.sort_by(f64::total_cmp);
     let median = sorted[sorted.len() / 2];
+    let mean = sorted.iter().sum::<f64>() / sorted.len() as f64;
     let scale = |v: f32| match p.scale {
         PooledScale::Linear => f64::from(v),
         PooledScale::LogOverMedian => (1.0 + f64::from(v) / median).ln(),
+        PooledScale::LogOverMean => (1.0 + f64::from(v) / mean).ln(),
     };
     let (pa, pr) = (p.angle_bins / p.angle_pool, p.range_bins / p.range_pool);
     let mut out = Vec::new();
@@ -46,7 +48,7 @@ fn input(seed: u64, p: &PooledDescriptor) -> Vec<f32> {
 
 #[test]
 fn both_scales_match_the_definition() {
-    for scale in [PooledScale::LogOverMedian, PooledScale::Linear] {
+    for scale in [PooledScale::LogOverMedian, PooledScale::LogOverMean, PooledScale::Linear] {
         let p = PooledDescriptor::new(scale);
         assert_eq!(p.dim(), 16 * 64);
         for seed in 0..3 {

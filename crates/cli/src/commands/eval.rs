@@ -27,6 +27,8 @@ pub enum MethodArg {
     /// No learning: ln(1 + h / median) averaged in 4 × 8 blocks over 64 angle × the first 512
     /// range bins, mean removed, L2-normalised.
     PooledLog,
+    /// No learning: as pooled-log, scaled by the mean instead of the median.
+    PooledLogMean,
     /// No learning: the same pooling of the encoder's linear input (÷ max).
     PooledLinear,
 }
@@ -51,6 +53,7 @@ impl Describer {
                 (Describer::Encoder(encoder), label)
             }
             MethodArg::PooledLog => pooled(PooledScale::LogOverMedian, "pooled-log"),
+            MethodArg::PooledLogMean => pooled(PooledScale::LogOverMean, "pooled-log-mean"),
             MethodArg::PooledLinear => pooled(PooledScale::Linear, "pooled-linear"),
         })
     }
