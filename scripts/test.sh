@@ -52,6 +52,9 @@ step "end to end: the demo on the mini benchmark with the shipped model"
 # rebuild much of the tree.
 # The shipped model must beat chance by far on worlds it never saw: mean recall@1 of at least 0.5.
 "$CARGO_TARGET_DIR/debug/mmplace" demo --out "$CARGO_TARGET_DIR/demo-ci" --min-mean-recall 0.5
+# Next to it, the yardstick that learns nothing, on the same sequences.
+python3 -c 'import json, sys; d = json.load(open(sys.argv[1])); assert [s["name"] for s in d["pooled_log"]] == [s["name"] for s in d["sequences"]] and len(d["sequences"]) == 9, d.keys()' \
+  "$CARGO_TARGET_DIR/demo-ci/demo.json"
 
 echo
 echo "all checks passed in $((SECONDS - start)) s"

@@ -9,7 +9,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 use mmplace_sim::dataset;
 
-use crate::commands::eval::{Describer, EvalSettings, IndexArg, evaluate_sequence, markdown};
+use crate::commands::eval::{Describer, EvalSettings, IndexArg, MethodArg, evaluate_sequence, markdown};
 use crate::commands::simulate::generate_dataset;
 use crate::output::write_bytes;
 use crate::pipeline::{Source, load_encoder};
@@ -81,11 +81,34 @@ pub fn run(args: DemoArgs) -> Result<()> {
         results.push(evaluate_sequence(&seq, &method, &settings)?);
     }
     let pipeline_s = t1.elapsed().as_secs_f64();
+    // The yardstick: the same sequences with a descriptor that learns nothing (its pictures in
+    // a folder of their own).
+    eprintln!("   and the yardstick that learns nothing: pooled-log");
+    let (yardstick, _) = Describer::load(MethodArg::PooledLog, None)?;
+    let yardstick_settings = EvalSettings { out: args.out.join("pooled-log"), ..settings.clone() };
+    std::fs::create_dir_all(&yardstick_settings.out)
+        .with_context(|| format!("cannot create {}", yardstick_settings.out.display()))?;
+    let mut pooled = Vec::new();
+    for sp in plan.sequences.iter().filter(|s| s.role == dataset::Role::Test) {
+        let seq = mmplace_dataset::open_sequence(&data, sp.index)?;
+        pooled.push(evaluate_sequence(&seq, &yardstick, &yardstick_settings)?);
+    }
     eprintln!("3/3 results");
-    let md = markdown(
+    let mut md = markdown(
         &results,
         &format!("mmplace demo: mini benchmark (seed {DEMO_SEED}), {model_name}, {:?} index", args.index),
     );
+    md.push_str(&format!(
+        "\n| sequence | recall@1, {model_name} | recall@1, pooled-log (no learning) |\n|---|---|---|\n"
+    ));
+    for (r, p) in results.iter().zip(&pooled) {
+        md.push_str(&format!(
+            "| {} | {:.1} | {:.1} |\n",
+            r.name,
+            100.0 * r.report.recall[0].1,
+            100.0 * p.report.recall[0].1
+        ));
+    }
     println!("{md}");
     println!(
         "{frames} frames from IF capture to match in {pipeline_s:.1} s ({:.2} ms per frame on this machine, all cores); total {:.0} s",
@@ -93,11 +116,18 @@ pub fn run(args: DemoArgs) -> Result<()> {
         t0.elapsed().as_secs_f64()
     );
     write_bytes(&args.out.join("demo.md"), md.as_bytes())?;
-    let doc = serde_json::json!({ "seed": DEMO_SEED, "model": model_name, "index": args.index, "sequences": results });
+    let doc = serde_json::json!({ "seed": DEMO_SEED, "model": model_name, "index": args.index, "sequences": results, "pooled_log": pooled });
     write_bytes(&args.out.join("demo.json"), serde_json::to_string_pretty(&doc)?.as_bytes())?;
     println!("pictures (PR curves, trajectories) and demo.json in {}", args.out.display());
-    let mean = results.iter().map(|r| r.report.recall[0].1).sum::<f64>() / results.len().max(1) as f64;
-    println!("mean recall@1 over {} sequences: {mean:.3}", results.len());
+    let mean_of = |rs: &[crate::commands::eval::SequenceResult]| {
+        rs.iter().map(|r| r.report.recall[0].1).sum::<f64>() / rs.len().max(1) as f64
+    };
+    let mean = mean_of(&results);
+    println!(
+        "mean recall@1 over {} sequences: {mean:.3} (pooled-log, which learns nothing: {:.3})",
+        results.len(),
+        mean_of(&pooled)
+    );
     if let Some(min) = args.min_mean_recall
         && mean < min
     {
