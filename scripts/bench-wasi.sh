@@ -16,8 +16,7 @@ cd "$(dirname "$0")/.."
 source scripts/env.sh
 rounds=9
 [ "${1:-}" = --rounds ] && rounds=$2
-python="${XDG_CACHE_HOME:-$HOME/.cache}/mmplace/tools/wasmtime-py/bin/python"
-[ -x "$python" ] || { echo "bench-wasi: no wasmtime host at $python; run bash scripts/tools.sh" >&2; exit 1; }
+python=$(wasmtime_python)
 cargo build --locked --release -p mmplace-cli --no-default-features
 native=$CARGO_TARGET_DIR/release/mmplace
 bash scripts/build-wasi.sh

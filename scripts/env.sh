@@ -6,3 +6,10 @@ export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-${XDG_CACHE_HOME:-$HOME/.cache}/mmp
 export CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUSTFLAGS="${CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUSTFLAGS:--C target-feature=+simd128}"
 export CARGO_TARGET_WASM32_WASIP1_RUSTFLAGS="${CARGO_TARGET_WASM32_WASIP1_RUSTFLAGS:--C target-feature=+simd128}"
 export CARGO_TERM_COLOR="${CARGO_TERM_COLOR:-never}"
+# The gateway's test host (scripts/wasmtime-host.py): PyPI's wasmtime runtime in a venv that
+# scripts/tools.sh installs. `wasmtime_python` fails with the fix when it is missing.
+wasmtime_python() {
+  local python="${XDG_CACHE_HOME:-$HOME/.cache}/mmplace/tools/wasmtime-py/bin/python"
+  [ -x "$python" ] || { echo "no wasmtime host at $python; run bash scripts/tools.sh" >&2; return 1; }
+  echo "$python"
+}

@@ -16,9 +16,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 source scripts/env.sh
-tools="${XDG_CACHE_HOME:-$HOME/.cache}/mmplace/tools"
-python="$tools/wasmtime-py/bin/python"
-[ -x "$python" ] || { echo "test-wasi: no wasmtime host at $python; run bash scripts/tools.sh" >&2; exit 1; }
+python=$(wasmtime_python)
 native=${1:-$CARGO_TARGET_DIR/debug/mmplace}
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT

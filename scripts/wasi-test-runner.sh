@@ -5,8 +5,8 @@
 # directory as TMPDIR.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
-python="${XDG_CACHE_HOME:-$HOME/.cache}/mmplace/tools/wasmtime-py/bin/python"
-[ -x "$python" ] || { echo "wasi-test-runner: no wasmtime host at $python; run bash scripts/tools.sh" >&2; exit 1; }
+source "$root/scripts/env.sh"
+python=$(wasmtime_python)
 scratch=$(mktemp -d)
 trap 'rm -rf "$scratch"' EXIT
 module=$1

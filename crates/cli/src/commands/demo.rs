@@ -72,25 +72,22 @@ pub fn run(args: DemoArgs) -> Result<()> {
         out: args.out.clone(),
         save_descriptors: false,
     };
-    let t1 = Instant::now();
-    let mut results = Vec::new();
-    let mut frames = 0;
-    for sp in plan.sequences.iter().filter(|s| s.role == dataset::Role::Test) {
-        let seq = mmplace_dataset::open_sequence(&data, sp.index)?;
-        frames += seq.frames.len();
-        results.push(evaluate_sequence(&seq, &method, &settings)?);
-    }
-    let pipeline_s = t1.elapsed().as_secs_f64();
-    // The yardstick: the same sequences with a descriptor that learns nothing (its pictures in
-    // a folder of their own).
-    eprintln!("   and the yardstick that learns nothing: pooled-log");
+    // Next to the encoder, the yardstick: a descriptor that learns nothing, on the same
+    // sequences (its pictures in a folder of their own).
     let (yardstick, _) = Describer::load(MethodArg::PooledLog, None)?;
     let yardstick_settings = EvalSettings { out: args.out.join("pooled-log"), ..settings.clone() };
     std::fs::create_dir_all(&yardstick_settings.out)
         .with_context(|| format!("cannot create {}", yardstick_settings.out.display()))?;
-    let mut pooled = Vec::new();
+    let (mut results, mut pooled) = (Vec::new(), Vec::new());
+    let mut frames = 0;
+    // The encoder's time only: what the per-frame figure reports.
+    let mut pipeline_s = 0.0;
     for sp in plan.sequences.iter().filter(|s| s.role == dataset::Role::Test) {
         let seq = mmplace_dataset::open_sequence(&data, sp.index)?;
+        frames += seq.frames.len();
+        let t1 = Instant::now();
+        results.push(evaluate_sequence(&seq, &method, &settings)?);
+        pipeline_s += t1.elapsed().as_secs_f64();
         pooled.push(evaluate_sequence(&seq, &yardstick, &yardstick_settings)?);
     }
     eprintln!("3/3 results");
