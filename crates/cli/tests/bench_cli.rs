@@ -44,10 +44,10 @@ fn writes_the_built_in_architectures_as_loadable_onnx() {
     ]);
     ok(&out);
     let text = String::from_utf8_lossy(&out.stdout);
-    assert!(text.contains("32×512 → 512") && text.contains("64×768 → 6144"), "{text}");
+    assert!(text.contains("32×512 → 2048") && text.contains("64×768 → 6144"), "{text}");
     let bytes = std::fs::read(dir.path().join("default_32x512.onnx")).unwrap();
     let c = mmplace_model::Encoder::from_onnx_bytes(&bytes).unwrap().contract();
-    assert_eq!((c.angle_bins, c.range_bins, c.descriptor_dim), (32, 512, 512));
+    assert_eq!((c.angle_bins, c.range_bins, c.descriptor_dim), (32, 512, 2048));
 }
 
 #[test]

@@ -30,3 +30,27 @@ fn an_unreadable_checkpoint_is_refused_and_left_as_it_was() {
     assert!(err.contains("cannot read checkpoint") && err.contains("left as it is"), "{err}");
     assert!(ckpt.is_dir());
 }
+
+#[test]
+fn zero_epochs_write_the_seeds_untrained_model_with_the_chosen_input_scale() {
+    use mmplace_model::onnx_writer::{Architecture, InputScale, encoder_onnx, random_weights};
+    let dir = tempfile::tempdir().unwrap();
+    let dataset = dir.path().join("no-dataset-needed");
+    let write = |name: &str, scale: &str| {
+        let out = dir.path().join(name);
+        let args = ["train", "--dataset", dataset.to_str().unwrap(), "--epochs", "0", "--seed", "5"];
+        let o = mmplace(&[&args[..], &["--input-scale", scale, "--out", out.to_str().unwrap()]].concat());
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        std::fs::read(out).unwrap()
+    };
+    let (log, linear) = (write("log.onnx", "log-mean"), write("linear.onnx", "linear"));
+    for (bytes, input_scale) in [(&log, InputScale::LogOverMean), (&linear, InputScale::Linear)] {
+        let arch = Architecture { input_scale, ..Architecture::default_cpu() };
+        assert_eq!(bytes, &encoder_onnx(&arch, &random_weights(&arch, 5)).unwrap());
+    }
+    // The same weights with and without the scale are different functions of the same heatmap.
+    let x: Vec<f32> = (0..32 * 512).map(|i| ((i * 7) % 97) as f32 / 96.0).collect();
+    let embed = |b: &[u8]| mmplace_model::Encoder::from_onnx_bytes(b).unwrap().embed(&x).unwrap();
+    let (a, b) = (embed(&log), embed(&linear));
+    assert!(a.iter().zip(&b).any(|(p, q)| (p - q).abs() > 1e-3));
+}

@@ -1,5 +1,6 @@
 //! Query time per descriptor, one thread, for 10k and 100k entries, exact and compact, with
-//! trajectory-like synthetic descriptors (512-d default encoder, 6144-d paper encoder).
+//! trajectory-like synthetic descriptors (2048-d default encoder, 6144-d paper encoder; 512-d
+//! the earlier default).
 //!
 //! `cargo bench -p mmplace-index --bench search` (set `MMPLACE_BENCH_QUICK=1` to skip 100k).
 //! Prints the median of 5 runs of 50 queries and the spread.
@@ -31,7 +32,7 @@ fn main() {
     let sizes: &[usize] = if quick { &[10_000] } else { &[10_000, 100_000] };
     println!("| dim | entries | store | bytes/entry | ms/query (median) | spread |");
     println!("|---|---|---|---|---|---|");
-    for &dim in &[512usize, 6144] {
+    for &dim in &[512usize, 2048, 6144] {
         for &n in sizes {
             // The compact basis is learned on the first 10k entries; the rest are added to it,
             // as a map that grows while driving.

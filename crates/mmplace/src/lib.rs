@@ -68,7 +68,7 @@ pub use mmplace_dataset::parse_odometry;
 pub use mmplace_index::{MapIndex, Place};
 pub use mmplace_model::Encoder;
 
-/// The shipped default encoder (`models/mmplace-default.onnx`): 32×512 heatmaps → 512-d
+/// The shipped default encoder (`models/mmplace-default.onnx`): 32×512 heatmaps → 2048-d
 /// descriptors. See `models/README.md` for how it was trained.
 #[cfg(feature = "default-model")]
 pub const DEFAULT_MODEL_ONNX: &[u8] = include_bytes!("../../../models/mmplace-default.onnx");

@@ -99,7 +99,7 @@ fn chunks_of_random_sizes_give_what_one_piece_gives() {
     let mut whole = Pipeline::new(config.clone(), PipelineOptions::default(), Some(embedder())).unwrap();
     let one = run(&mut whole, &[&bytes]);
     assert_eq!(one.indices, (0..FRAMES as u64).collect::<Vec<_>>());
-    assert!(one.descriptors.iter().all(|d| d.len() == 512));
+    assert!(one.descriptors.iter().all(|d| d.len() == 2048));
 
     // With the map of those descriptors attached, each frame's best match is itself at distance ~0.
     let map = map_of(&one, &poses);
@@ -175,7 +175,7 @@ fn maps_remember_their_encoder_and_refuse_another() {
     let other_bytes =
         mmplace_model::onnx_writer::encoder_onnx(&arch, &mmplace_model::onnx_writer::random_weights(&arch, 5)).unwrap();
     let other = Encoder::from_onnx_bytes(&other_bytes).unwrap();
-    assert_eq!(other.contract().descriptor_dim, 512);
+    assert_eq!(other.contract().descriptor_dim, 2048);
     let e = Matcher::new(map.clone(), &other, "random.onnx").unwrap_err();
     assert_eq!(e.kind(), "encoder-mismatch");
     assert!(e.to_string().contains("`shipped`") && e.to_string().contains("`random.onnx`"), "{e}");

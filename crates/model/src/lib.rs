@@ -5,6 +5,11 @@
 //!   maximum (the paper's loader), N symbolic (batched) or 1;
 //! - one output `[N, D]` float32, each row L2-normalised (checked on a probe input).
 //!
+//! Any further scaling of the input belongs to the model's own graph (the shipped encoders take
+//! `ln(1 + x / mean x)` inside it, [`onnx_writer::InputScale`]): every caller — CLI, browser,
+//! gateway — feeds the same max-normalised heatmap, and a model's transform travels with its
+//! bytes, so its SHA-256 (which keys every map) covers it.
+//!
 //! A, R and D are read from the model, so a user's own export (PyTorch, burn, …) with that
 //! contract loads and runs unchanged. One optimised plan is built per model and reused: at
 //! batch 1 (a batch runs frame by frame), with its max-pools (and the ReLUs before them)

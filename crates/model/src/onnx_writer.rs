@@ -3,12 +3,52 @@
 //!
 //! The graph is the paper's (official `train.py`): per block Conv 3×3 (stride 1, padding 1) →
 //! ReLU → MaxPool (2 along angle, 4 along range), then Flatten and an L2 norm written as
-//! x / sqrt(Σx² + ε) (plain ops every runtime has).
+//! x / sqrt(Σx² + ε) (plain ops every runtime has). Ahead of the first block the graph may scale
+//! its input ([`InputScale`]), so a model carries its own input transform.
 
 use prost::Message;
 use tract_onnx::pb;
 
 use crate::ModelError;
+
+/// What the graph does to its input (the heatmap ÷ its maximum) before the first convolution.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum InputScale {
+    /// Nothing: the max-normalised linear heatmap, as the paper's loader feeds it.
+    #[default]
+    Linear,
+    /// `ln(1 + x / (mean(x) + ε))` per frame: the dynamic range compressed, the noise floor
+    /// lifted to where the convolutions see it, and the frame's gain gone. The mean and not the
+    /// median: ReduceMean is one pass in every runtime, a median a sort (1 point of recall@1
+    /// apart for the pooled descriptors, `models/README.md`).
+    LogOverMean,
+}
+
+/// Added to the frame mean in [`InputScale::LogOverMean`], so an all-zero input gives zeros,
+/// not NaN.
+pub const INPUT_MEAN_EPSILON: f32 = 1e-12;
+
+impl InputScale {
+    /// Apply the scaling to one input in place, as the graph does (the mean summed in f64).
+    pub fn apply(self, input: &mut [f32]) {
+        match self {
+            InputScale::Linear => {}
+            InputScale::LogOverMean => {
+                let n = input.len().max(1) as f64;
+                let mean = (input.iter().map(|&v| f64::from(v)).sum::<f64>() / n) as f32 + INPUT_MEAN_EPSILON;
+                input.iter_mut().for_each(|v| *v = (*v / mean).ln_1p());
+            }
+        }
+    }
+
+    /// Its name in the CLI and in model cards.
+    pub fn name(self) -> &'static str {
+        match self {
+            InputScale::Linear => "linear",
+            InputScale::LogOverMean => "log-mean",
+        }
+    }
+}
 
 /// Shape of an encoder.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -19,26 +59,53 @@ pub struct Architecture {
     pub range_bins: usize,
     /// Output channels of each conv block.
     pub channels: Vec<usize>,
-    /// Max-pool kernel = stride, (angle, range).
-    pub pool: (usize, usize),
+    /// Max-pool kernel = stride of each block, (angle, range); one per entry of `channels`.
+    pub pools: Vec<(usize, usize)>,
+    /// The scaling of the input inside the graph.
+    pub input_scale: InputScale,
+    /// Subtract each descriptor's mean before the L2 norm: the features after ReLU are all
+    /// positive, so without it every descriptor points into the same orthant and their
+    /// distances crowd together.
+    pub center: bool,
 }
 
 impl Architecture {
-    /// The paper's encoder: 64 × 768 input, channels 64-128-256-512, 6144-d descriptors.
+    /// The paper's encoder: 64 × 768 input, channels 64-128-256-512, 6144-d descriptors, with
+    /// the log input scale (the paper's loader feeds the linear heatmap; see [`InputScale`]).
     pub fn paper() -> Self {
-        Architecture { angle_bins: 64, range_bins: 768, channels: vec![64, 128, 256, 512], pool: (2, 4) }
+        Architecture {
+            angle_bins: 64,
+            range_bins: 768,
+            channels: vec![64, 128, 256, 512],
+            pools: vec![(2, 4); 4],
+            input_scale: InputScale::LogOverMean,
+            center: false,
+        }
     }
 
     /// The CPU-sized default: 32 × 512 input (every other angle bin of the 64-bin heatmap and
-    /// the first 512 range bins), channels 16-32-64-128, 512-d descriptors.
+    /// the first 512 range bins), channels 16-32-64-128, log input scale, pools 2 × 4 in the
+    /// first two blocks and 2 × 2 in the last two: a 2 × 8 grid of 128 channels, 2048-d. The
+    /// last blocks pool less than the paper's 2 × 4 so the descriptor keeps where along range
+    /// things are (8 cells of 3.1 m instead of 2 of 12 m), for 12 % more multiply-adds.
     pub fn default_cpu() -> Self {
-        Architecture { angle_bins: 32, range_bins: 512, channels: vec![16, 32, 64, 128], pool: (2, 4) }
+        Architecture {
+            angle_bins: 32,
+            range_bins: 512,
+            channels: vec![16, 32, 64, 128],
+            pools: vec![(2, 4), (2, 4), (2, 2), (2, 2)],
+            input_scale: InputScale::LogOverMean,
+            center: false,
+        }
     }
 
-    /// Spatial size after the last block (angle, range).
+    /// Spatial size after the last block (angle, range); (0, 0) when the pools do not match
+    /// the blocks or one is empty.
     pub fn output_grid(&self) -> (usize, usize) {
-        let blocks = self.channels.len() as u32;
-        (self.angle_bins / self.pool.0.pow(blocks), self.range_bins / self.pool.1.pow(blocks))
+        if self.pools.len() != self.channels.len() || self.pools.iter().any(|&(a, r)| a == 0 || r == 0) {
+            return (0, 0);
+        }
+        self.pools.iter().fold((self.angle_bins, self.range_bins), |(a, r), &(pa, pr)| (a / pa, r / pr))
     }
 
     /// Descriptor length.
@@ -164,6 +231,19 @@ pub fn encoder_onnx(arch: &Architecture, weights: &[ConvWeights]) -> Result<Vec<
     let mut nodes = Vec::new();
     let mut inits = Vec::new();
     let mut prev = "heatmap".to_string();
+    match arch.input_scale {
+        InputScale::Linear => {}
+        InputScale::LogOverMean => {
+            inits.push(tensor("mean_eps", &[], &[INPUT_MEAN_EPSILON]));
+            inits.push(tensor("one", &[], &[1.0]));
+            nodes.push(node("ReduceMean", &[&prev], "input_mean", vec![ints_attr("axes", &[1, 2, 3])]));
+            nodes.push(node("Add", &["input_mean", "mean_eps"], "input_mean_eps", vec![]));
+            nodes.push(node("Div", &[&prev, "input_mean_eps"], "input_over_mean", vec![]));
+            nodes.push(node("Add", &["input_over_mean", "one"], "input_plus_one", vec![]));
+            nodes.push(node("Log", &["input_plus_one"], "input_log", vec![]));
+            prev = "input_log".to_string();
+        }
+    }
     for (k, w) in weights.iter().enumerate() {
         let (cin, cout) = (arch.in_channels(k), arch.channels[k]);
         if w.weight.len() != cout * cin * 9 || w.bias.len() != cout {
@@ -182,7 +262,7 @@ pub fn encoder_onnx(arch: &Architecture, weights: &[ConvWeights]) -> Result<Vec<
             vec![ints_attr("kernel_shape", &[3, 3]), ints_attr("pads", &[1, 1, 1, 1])],
         ));
         nodes.push(node("Relu", &[&c], &r, vec![]));
-        let pool = [arch.pool.0 as i64, arch.pool.1 as i64];
+        let pool = [arch.pools[k].0 as i64, arch.pools[k].1 as i64];
         nodes.push(node("MaxPool", &[&r], &p, vec![ints_attr("kernel_shape", &pool), ints_attr("strides", &pool)]));
         prev = p;
     }
@@ -195,11 +275,18 @@ pub fn encoder_onnx(arch: &Architecture, weights: &[ConvWeights]) -> Result<Vec<
     });
     inits.push(tensor("eps", &[], &[1e-12]));
     nodes.push(node("Flatten", &[&prev], "flat", vec![int_attr("axis", 1)]));
-    nodes.push(node("Mul", &["flat", "flat"], "squares", vec![]));
+    let flat = if arch.center {
+        nodes.push(node("ReduceMean", &["flat"], "flat_mean", vec![ints_attr("axes", &[1])]));
+        nodes.push(node("Sub", &["flat", "flat_mean"], "centred", vec![]));
+        "centred"
+    } else {
+        "flat"
+    };
+    nodes.push(node("Mul", &[flat, flat], "squares", vec![]));
     nodes.push(node("ReduceSum", &["squares", "axes"], "sum_squares", vec![int_attr("keepdims", 1)]));
     nodes.push(node("Add", &["sum_squares", "eps"], "sum_squares_eps", vec![]));
     nodes.push(node("Sqrt", &["sum_squares_eps"], "norm", vec![]));
-    nodes.push(node("Div", &["flat", "norm"], "descriptor", vec![]));
+    nodes.push(node("Div", &[flat, "norm"], "descriptor", vec![]));
     let graph = pb::GraphProto {
         name: "mmplace_spatial_encoder".into(),
         node: nodes,

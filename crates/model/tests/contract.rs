@@ -3,7 +3,7 @@
 //! the contract are refused with the reason.
 #![allow(clippy::unwrap_used, missing_docs)]
 
-use mmplace_model::onnx_writer::{Architecture, ConvWeights, encoder_onnx, random_weights};
+use mmplace_model::onnx_writer::{Architecture, ConvWeights, InputScale, encoder_onnx, random_weights};
 use mmplace_model::{Encoder, ModelError};
 use prost::Message;
 use std::path::Path;
@@ -57,12 +57,13 @@ fn reference(arch: &Architecture, weights: &[ConvWeights], x: &[f32]) -> Vec<f32
                 }
             }
         }
-        let (ph, pw) = (h / arch.pool.0, w / arch.pool.1);
+        let pool = arch.pools[k];
+        let (ph, pw) = (h / pool.0, w / pool.1);
         let mut pooled = vec![f64::MIN; cout * ph * pw];
         for o in 0..cout {
-            for y in 0..ph * arch.pool.0 {
-                for xx in 0..pw * arch.pool.1 {
-                    let p = &mut pooled[(o * ph + y / arch.pool.0) * pw + xx / arch.pool.1];
+            for y in 0..ph * pool.0 {
+                for xx in 0..pw * pool.1 {
+                    let p = &mut pooled[(o * ph + y / pool.0) * pw + xx / pool.1];
                     *p = p.max(conv[(o * h + y) * w + xx]);
                 }
             }
@@ -75,7 +76,15 @@ fn reference(arch: &Architecture, weights: &[ConvWeights], x: &[f32]) -> Vec<f32
 
 #[test]
 fn our_writer_matches_a_plain_rust_forward_pass() {
-    let arch = Architecture { angle_bins: 8, range_bins: 32, channels: vec![3, 5], pool: (2, 4) };
+    // Blocks with pools of their own: (2, 4) then (2, 2).
+    let arch = Architecture {
+        angle_bins: 8,
+        range_bins: 32,
+        channels: vec![3, 5],
+        pools: vec![(2, 4), (2, 2)],
+        input_scale: InputScale::Linear,
+        center: false,
+    };
     let mut weights = random_weights(&arch, 7);
     for (k, w) in weights.iter_mut().enumerate() {
         w.bias = (0..w.bias.len()).map(|i| 0.01 * (i as f32 + k as f32) - 0.02).collect();
@@ -90,23 +99,66 @@ fn our_writer_matches_a_plain_rust_forward_pass() {
 }
 
 #[test]
+fn the_log_input_scale_in_the_graph_is_ln_1_plus_x_over_the_frame_mean() {
+    let arch = Architecture {
+        angle_bins: 8,
+        range_bins: 32,
+        channels: vec![3, 5],
+        pools: vec![(2, 4); 2],
+        input_scale: InputScale::LogOverMean,
+        center: false,
+    };
+    let weights = random_weights(&arch, 13);
+    let encoder = Encoder::from_onnx_bytes(&encoder_onnx(&arch, &weights).unwrap()).unwrap();
+    // A heatmap-like input: a floor near 0.01 of the peak and a few strong cells.
+    let x: Vec<f32> =
+        (0..8 * 32).map(|i| if i % 29 == 3 { 1.0 } else { 0.01 + ((i * 37) % 101) as f32 / 5000.0 }).collect();
+    let mean = x.iter().map(|&v| f64::from(v)).sum::<f64>() / x.len() as f64;
+    let scaled: Vec<f32> = x.iter().map(|&v| (1.0 + f64::from(v) / mean).ln() as f32).collect();
+    let linear = Architecture { input_scale: InputScale::Linear, ..arch.clone() };
+    let want = reference(&linear, &weights, &scaled);
+    let got = encoder.embed(&x).unwrap();
+    let worst = got.iter().zip(&want).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
+    assert!(worst < 1e-5, "max |tract − reference| = {worst}");
+    // The scale divides the frame's gain out: any positive multiple gives the same descriptor.
+    let louder: Vec<f32> = x.iter().map(|v| v * 37.5).collect();
+    let again = encoder.embed(&louder).unwrap();
+    assert!(again.iter().zip(&got).all(|(a, b)| (a - b).abs() < 1e-5));
+    // And the Rust copy of the scaling the trainer and the tests use is the same function.
+    let mut applied = x.clone();
+    InputScale::LogOverMean.apply(&mut applied);
+    assert!(applied.iter().zip(&scaled).all(|(a, b)| (a - b).abs() < 1e-6));
+    // An all-zero input gives finite zeros through the scale, not NaN (ε under the mean).
+    let mut zeros = vec![0.0f32; 8];
+    InputScale::LogOverMean.apply(&mut zeros);
+    assert!(zeros.iter().all(|&v| v == 0.0));
+}
+
+#[test]
 fn the_two_shipped_architectures_have_the_documented_shapes() {
     assert_eq!(Architecture::paper().descriptor_dim(), 6144);
-    assert_eq!(Architecture::default_cpu().descriptor_dim(), 512);
+    assert_eq!(Architecture::default_cpu().descriptor_dim(), 2048);
     let arch = Architecture::default_cpu();
     let encoder = Encoder::from_onnx_bytes(&encoder_onnx(&arch, &random_weights(&arch, 1)).unwrap()).unwrap();
     let c = encoder.contract();
-    assert_eq!((c.angle_bins, c.range_bins, c.descriptor_dim), (32, 512, 512));
+    assert_eq!((c.angle_bins, c.range_bins, c.descriptor_dim), (32, 512, 2048));
     let batch: Vec<f32> = (0..2 * 32 * 512).map(|i| (i % 13) as f32 / 13.0).collect();
     let d = encoder.embed_batch(&batch, 2).unwrap();
-    for row in d.chunks(512) {
+    for row in d.chunks(2048) {
         let n: f32 = row.iter().map(|v| v * v).sum::<f32>().sqrt();
         assert!((n - 1.0).abs() < 1e-4);
     }
 }
 
 fn edited(edit: impl FnOnce(&mut pb::ModelProto)) -> Vec<u8> {
-    let arch = Architecture { angle_bins: 8, range_bins: 32, channels: vec![2], pool: (2, 4) };
+    let arch = Architecture {
+        angle_bins: 8,
+        range_bins: 32,
+        channels: vec![2],
+        pools: vec![(2, 4); 1],
+        input_scale: InputScale::Linear,
+        center: false,
+    };
     let mut model = pb::ModelProto::decode(&encoder_onnx(&arch, &random_weights(&arch, 3)).unwrap()[..]).unwrap();
     edit(&mut model);
     model.encode_to_vec()

@@ -4,7 +4,7 @@
 
 use mmplace_model::Encoder;
 use mmplace_model::conv_pool::{ConvPoolShape, ConvReluPool, fuse_conv_relu_pools};
-use mmplace_model::onnx_writer::{Architecture, encoder_onnx, random_weights};
+use mmplace_model::onnx_writer::{Architecture, InputScale, encoder_onnx, random_weights};
 use mmplace_model::pool::fuse_relu_max_pools;
 use tract_onnx::prelude::*;
 
@@ -126,7 +126,14 @@ fn plan_output(model: TypedModel, input: &Tensor) -> Vec<f32> {
 
 #[test]
 fn the_rewrite_fuses_every_conv_block_and_changes_nothing() {
-    let arch = Architecture { angle_bins: 16, range_bins: 128, channels: vec![6, 8, 8], pool: (2, 4) };
+    let arch = Architecture {
+        angle_bins: 16,
+        range_bins: 128,
+        channels: vec![6, 8, 8],
+        pools: vec![(2, 4); 3],
+        input_scale: InputScale::Linear,
+        center: false,
+    };
     let mut weights = random_weights(&arch, 9);
     // Non-zero biases, so that a bias dropped or misplaced shows.
     for (k, block) in weights.iter_mut().enumerate() {

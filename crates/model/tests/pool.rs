@@ -3,7 +3,7 @@
 #![allow(clippy::unwrap_used, missing_docs)]
 
 use mmplace_model::Encoder;
-use mmplace_model::onnx_writer::{Architecture, encoder_onnx, random_weights};
+use mmplace_model::onnx_writer::{Architecture, InputScale, encoder_onnx, random_weights};
 use mmplace_model::pool::{Rewrite, block_max_pool, fuse_relu_max_pools};
 use prost::Message;
 use tract_onnx::pb;
@@ -87,7 +87,14 @@ fn compare(bytes: &[u8], arch: &Architecture) -> (Rewrite, f32, Vec<f32>) {
 
 #[test]
 fn the_rewrite_replaces_every_encoder_pool_and_changes_nothing() {
-    let arch = Architecture { angle_bins: 16, range_bins: 128, channels: vec![4, 8, 8], pool: (2, 4) };
+    let arch = Architecture {
+        angle_bins: 16,
+        range_bins: 128,
+        channels: vec![4, 8, 8],
+        pools: vec![(2, 4); 3],
+        input_scale: InputScale::Linear,
+        center: false,
+    };
     let bytes = encoder_onnx(&arch, &random_weights(&arch, 5)).unwrap();
     let (done, worst, _) = compare(&bytes, &arch);
     assert_eq!(done, Rewrite { pools: 3, relus_folded: 3 });
@@ -101,7 +108,14 @@ fn the_rewrite_replaces_every_encoder_pool_and_changes_nothing() {
 #[test]
 fn ragged_sizes_pool_in_floor_mode_as_tract_does() {
     // 10 × 70: blocks 2 × 4 leave a row and columns over at every level.
-    let arch = Architecture { angle_bins: 10, range_bins: 70, channels: vec![3, 4], pool: (2, 4) };
+    let arch = Architecture {
+        angle_bins: 10,
+        range_bins: 70,
+        channels: vec![3, 4],
+        pools: vec![(2, 4); 2],
+        input_scale: InputScale::Linear,
+        center: false,
+    };
     let (done, worst, _) = compare(&encoder_onnx(&arch, &random_weights(&arch, 11)).unwrap(), &arch);
     assert_eq!(done, Rewrite { pools: 2, relus_folded: 2 });
     assert!(worst < 1e-6, "max |rewritten − tract| = {worst}");
@@ -124,7 +138,14 @@ fn a_model_written_by_the_onnx_package_gets_the_fused_pools_too() {
 
 #[test]
 fn a_pool_without_relu_keeps_negative_values() {
-    let arch = Architecture { angle_bins: 8, range_bins: 64, channels: vec![3], pool: (2, 4) };
+    let arch = Architecture {
+        angle_bins: 8,
+        range_bins: 64,
+        channels: vec![3],
+        pools: vec![(2, 4); 1],
+        input_scale: InputScale::Linear,
+        center: false,
+    };
     // Drop the ReLU: the pool reads the conv output directly, and so does the descriptor. A
     // negative bias makes most block maxima negative.
     let bytes = edit(&arch, |g| {
@@ -142,7 +163,14 @@ fn a_pool_without_relu_keeps_negative_values() {
 
 #[test]
 fn a_relu_read_elsewhere_stays_and_a_constant_first_max_folds() {
-    let arch = Architecture { angle_bins: 8, range_bins: 64, channels: vec![3, 4], pool: (2, 4) };
+    let arch = Architecture {
+        angle_bins: 8,
+        range_bins: 64,
+        channels: vec![3, 4],
+        pools: vec![(2, 4); 2],
+        input_scale: InputScale::Linear,
+        center: false,
+    };
     // relu0 also feeds a second graph output; relu1 becomes Max(0, conv1), constant first
     // (tract's declutter puts the constant second, so that one folds).
     let bytes = edit(&arch, |g| {
@@ -174,7 +202,14 @@ fn a_relu_read_elsewhere_stays_and_a_constant_first_max_folds() {
 
 #[test]
 fn overlapping_or_padded_pools_are_left_to_tract() {
-    let arch = Architecture { angle_bins: 8, range_bins: 64, channels: vec![3], pool: (2, 4) };
+    let arch = Architecture {
+        angle_bins: 8,
+        range_bins: 64,
+        channels: vec![3],
+        pools: vec![(2, 4); 1],
+        input_scale: InputScale::Linear,
+        center: false,
+    };
     let set = |name: &'static str, values: Vec<i64>| {
         move |g: &mut pb::GraphProto| {
             for n in g.node.iter_mut().filter(|n| n.op_type == "MaxPool") {

@@ -4,8 +4,10 @@
 //! switched off half-way; hard parking sequences with it.
 //!
 //! Every sequence is a map pass followed by revisit passes over the same route. Sizes scale
-//! with the preset: `mini` for tests, the demo and CI smoke runs; `standard`, about ten times
-//! larger, for training and the paper's tables.
+//! with the preset: `mini` for tests, the demo and CI smoke runs (test passes of 48 m: long
+//! enough that a descriptor that learns nothing no longer recognises every place, so the demo's
+//! table tells methods apart); `standard` (160 m test passes, a 400 m training route) for
+//! training and the paper's tables.
 
 use std::collections::HashSet;
 
@@ -99,7 +101,8 @@ pub const PRESETS: [&str; 2] = ["mini", "standard"];
 pub fn plan(preset: &str, seed: u64) -> Result<DatasetPlan, SimError> {
     // Metres per pass: the training sequence, and every test sequence.
     let (train_m, test_m) = match preset {
-        "mini" => (40.0, 16.0),
+        // mini's test passes were 16 m until every method reached 100 % on most of them.
+        "mini" => (40.0, 48.0),
         "standard" => (400.0, 160.0),
         other => return Err(SimError::Spec(format!("unknown preset `{other}` (mini, standard)"))),
     };

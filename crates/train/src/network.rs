@@ -9,7 +9,7 @@ use burn::tensor::activation::relu;
 use burn::tensor::module::{conv2d, max_pool2d};
 use burn::tensor::ops::{ConvOptions, MaxPoolOptions};
 use burn::tensor::{Device, Tensor, TensorData};
-use mmplace_model::onnx_writer::{Architecture, ConvWeights};
+use mmplace_model::onnx_writer::{Architecture, ConvWeights, INPUT_MEAN_EPSILON, InputScale};
 
 use crate::TrainError;
 
@@ -33,6 +33,15 @@ pub fn block_tensors(
     track: bool,
 ) -> Result<Vec<BlockTensors>, TrainError> {
     check_weights(arch, weights)?;
+    if arch.descriptor_dim() == 0 {
+        return Err(TrainError::Weights(format!(
+            "{} pools for {} blocks, or a {}×{} input that pools down to nothing",
+            arch.pools.len(),
+            arch.channels.len(),
+            arch.angle_bins,
+            arch.range_bins
+        )));
+    }
     Ok(weights
         .iter()
         .enumerate()
@@ -72,16 +81,33 @@ pub fn check_weights(arch: &Architecture, weights: &[ConvWeights]) -> Result<(),
     Ok(())
 }
 
-/// Descriptors `[N, D]` of the inputs `[N, 1, A, R]`: the paper's blocks, flatten, L2 norm.
+/// The graph's input scaling ([`InputScale`]) on `[N, 1, A, R]`, as the ONNX writer lowers it.
+pub fn scale_input(scale: InputScale, input: Tensor<4>) -> Tensor<4> {
+    match scale {
+        InputScale::Linear => input,
+        InputScale::LogOverMean => {
+            let [n, c, a, r] = input.dims();
+            let mean = input.clone().reshape([n, c * a * r]).mean_dim(1).add_scalar(INPUT_MEAN_EPSILON);
+            (input / mean.reshape([n, 1, 1, 1])).add_scalar(1.0).log()
+        }
+    }
+}
+
+/// Descriptors `[N, D]` of the inputs `[N, 1, A, R]`: the input scaling, the paper's blocks,
+/// flatten, L2 norm.
 pub fn forward(arch: &Architecture, blocks: &[BlockTensors], input: Tensor<4>) -> Tensor<2> {
     let conv = ConvOptions::new([1, 1], [1, 1], [1, 1], 1);
-    let mut x = input;
-    for b in blocks {
+    let mut x = scale_input(arch.input_scale, input);
+    for (b, &(pa, pr)) in blocks.iter().zip(&arch.pools) {
         x = conv2d(x, b.weight.clone(), Some(b.bias.clone()), conv.clone());
-        x = max_pool2d(relu(x), MaxPoolOptions::new([arch.pool.0, arch.pool.1]));
+        x = max_pool2d(relu(x), MaxPoolOptions::new([pa, pr]));
     }
     let [n, c, a, r] = x.dims();
-    let flat = x.reshape([n, c * a * r]);
+    let mut flat = x.reshape([n, c * a * r]);
+    if arch.center {
+        let mean = flat.clone().mean_dim(1);
+        flat = flat - mean;
+    }
     // x / sqrt(Σx² + ε): the form every exporter lowers (no clamp_min).
     let norm = flat.clone().powi_scalar(2).sum_dim(1).add_scalar(L2_EPSILON).sqrt();
     flat / norm

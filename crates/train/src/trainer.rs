@@ -4,7 +4,7 @@ use std::time::Instant;
 
 use burn::tensor::activation::relu;
 use burn::tensor::{Device, Tensor, TensorData};
-use mmplace_model::onnx_writer::{Architecture, ConvWeights};
+use mmplace_model::onnx_writer::{Architecture, ConvWeights, InputScale};
 use rand::SeedableRng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
@@ -42,6 +42,47 @@ pub struct TrainConfig {
     pub workers: usize,
     /// Train on a random subset of this many queries per epoch (all when `None`).
     pub queries_per_epoch: Option<usize>,
+    /// Random shifts of the training queries' inputs (none by default).
+    #[serde(default)]
+    pub augment: Augment,
+}
+
+/// Shifts of each training query's input, drawn afresh per query and epoch: a rotation of the
+/// radar moves the scene along the angle axis (exactly so only near boresight: the rows are
+/// uniform in sin θ) and a lateral offset moves near objects in range. The positive and the
+/// negatives stay as recorded. Cells shifted in repeat the edge row or column.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct Augment {
+    /// Largest shift along angle, in input rows (either way).
+    pub angle_rows: usize,
+    /// Largest shift along range, in input bins (either way).
+    pub range_bins: usize,
+}
+
+impl Augment {
+    /// Whether it changes anything.
+    pub fn is_none(&self) -> bool {
+        self.angle_rows == 0 && self.range_bins == 0
+    }
+
+    /// `input` (`angle_bins × range_bins`, row-major) shifted by `da` rows and `dr` bins.
+    pub fn shifted(input: &[f32], angle_bins: usize, range_bins: usize, da: isize, dr: isize) -> Vec<f32> {
+        let clamp = |i: isize, n: usize| i.clamp(0, n as isize - 1) as usize;
+        let mut out = Vec::with_capacity(input.len());
+        for a in 0..angle_bins {
+            let row = &input[clamp(a as isize - da, angle_bins) * range_bins..][..range_bins];
+            out.extend((0..range_bins).map(|r| row[clamp(r as isize - dr, range_bins)]));
+        }
+        out
+    }
+
+    /// The shifts (angle rows, range bins) of `query` in 0-based `epoch`.
+    fn draw(&self, seed: u64, epoch: usize, query: usize) -> (isize, isize) {
+        use rand::Rng;
+        let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0xA076_1D64_78BD_642F ^ ((epoch as u64) << 40) ^ query as u64);
+        let (a, r) = (self.angle_rows as i64, self.range_bins as i64);
+        (rng.random_range(-a..=a) as isize, rng.random_range(-r..=r) as isize)
+    }
 }
 
 /// Serializable copy of [`Architecture`].
@@ -53,19 +94,68 @@ pub struct ArchSpec {
     pub range_bins: usize,
     /// Channels per block.
     pub channels: Vec<usize>,
-    /// Pool (angle, range).
-    pub pool: (usize, usize),
+    /// Pool (angle, range) of each block.
+    pub pools: Vec<(usize, usize)>,
+    /// The input scaling inside the graph (checkpoints written before it existed were linear).
+    #[serde(default)]
+    pub input_scale: InputScaleSpec,
+    /// Descriptors centred before the L2 norm.
+    #[serde(default)]
+    pub center: bool,
+}
+
+/// Serializable copy of [`InputScale`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum InputScaleSpec {
+    /// [`InputScale::Linear`].
+    #[default]
+    Linear,
+    /// [`InputScale::LogOverMean`].
+    LogOverMean,
+}
+
+impl From<InputScale> for InputScaleSpec {
+    fn from(s: InputScale) -> Self {
+        match s {
+            InputScale::Linear => InputScaleSpec::Linear,
+            InputScale::LogOverMean => InputScaleSpec::LogOverMean,
+        }
+    }
+}
+
+impl From<InputScaleSpec> for InputScale {
+    fn from(s: InputScaleSpec) -> Self {
+        match s {
+            InputScaleSpec::Linear => InputScale::Linear,
+            InputScaleSpec::LogOverMean => InputScale::LogOverMean,
+        }
+    }
 }
 
 impl From<&Architecture> for ArchSpec {
     fn from(a: &Architecture) -> Self {
-        ArchSpec { angle_bins: a.angle_bins, range_bins: a.range_bins, channels: a.channels.clone(), pool: a.pool }
+        ArchSpec {
+            angle_bins: a.angle_bins,
+            range_bins: a.range_bins,
+            channels: a.channels.clone(),
+            pools: a.pools.clone(),
+            input_scale: a.input_scale.into(),
+            center: a.center,
+        }
     }
 }
 
 impl From<&ArchSpec> for Architecture {
     fn from(a: &ArchSpec) -> Self {
-        Architecture { angle_bins: a.angle_bins, range_bins: a.range_bins, channels: a.channels.clone(), pool: a.pool }
+        Architecture {
+            angle_bins: a.angle_bins,
+            range_bins: a.range_bins,
+            channels: a.channels.clone(),
+            pools: a.pools.clone(),
+            input_scale: a.input_scale.into(),
+            center: a.center,
+        }
     }
 }
 
@@ -85,6 +175,7 @@ impl TrainConfig {
             mining: MiningConfig::default(),
             workers: 2,
             queries_per_epoch: None,
+            augment: Augment::default(),
         }
     }
 
@@ -170,6 +261,9 @@ pub struct EpochReport {
     pub triplets: usize,
     /// Queries skipped (no positive, or no violating negative).
     pub skipped: usize,
+    /// Negatives that violated the margin, summed over the triplets (at most 10 per triplet).
+    #[serde(default)]
+    pub violating_negatives: usize,
     /// Validation recall@1 after the epoch.
     pub validation_recall_at_1: f64,
     /// Seconds computing the feature cache (database and queries).
@@ -375,6 +469,7 @@ fn batch_gradient(
     let arch = Architecture::from(&state.config.arch);
     let workers = state.config.workers.clamp(1, triplets.len().max(1));
     let margin = state.config.mining.margin;
+    let (augment, seed, epoch) = (state.config.augment, state.config.seed, state.epochs_done);
     // Worker w takes triplets w, w + workers, …, and the sums are added in worker order: the
     // same seed and worker count give bit-identical weights, however the threads are scheduled.
     let results: Vec<Result<(f64, Vec<ConvWeights>), TrainError>> = std::thread::scope(|s| {
@@ -385,10 +480,13 @@ fn batch_gradient(
                     let mut sum = zeros_like(&state.weights);
                     let mut loss = 0.0;
                     for t in triplets.iter().skip(w).step_by(workers) {
-                        let mut inputs: Vec<&[f32]> = vec![
-                            data.train_queries.inputs[t.query].as_slice(),
-                            data.database.inputs[t.positive].as_slice(),
-                        ];
+                        let query = data.train_queries.inputs[t.query].as_slice();
+                        let shifted = (!augment.is_none()).then(|| {
+                            let (da, dr) = augment.draw(seed, epoch, t.query);
+                            Augment::shifted(query, arch.angle_bins, arch.range_bins, da, dr)
+                        });
+                        let mut inputs: Vec<&[f32]> =
+                            vec![shifted.as_deref().unwrap_or(query), data.database.inputs[t.positive].as_slice()];
                         inputs.extend(t.negatives.iter().map(|&n| data.database.inputs[n].as_slice()));
                         let (l, g) = triplet_gradient(arch, &state.weights, &inputs, margin)?;
                         loss += l;
@@ -505,6 +603,7 @@ pub fn run_epoch(
         loss: if losses.is_empty() { 0.0 } else { losses.iter().sum::<f64>() / losses.len() as f64 },
         triplets: triplets.len(),
         skipped,
+        violating_negatives: triplets.iter().map(|t| t.negatives.len()).sum(),
         validation_recall_at_1: recall,
         cache_seconds,
         train_seconds,

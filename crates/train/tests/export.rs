@@ -5,7 +5,7 @@
 
 use burn::tensor::Device;
 use mmplace_model::Encoder;
-use mmplace_model::onnx_writer::{Architecture, ConvWeights, encoder_onnx, random_weights};
+use mmplace_model::onnx_writer::{Architecture, ConvWeights, InputScale, encoder_onnx, random_weights};
 use mmplace_train::trainer::sgd_update;
 use mmplace_train::{TrainConfig, TrainState, network};
 
@@ -16,20 +16,22 @@ fn inputs(arch: &Architecture, n: usize) -> Vec<Vec<f32>> {
 
 #[test]
 fn burn_forward_and_tract_agree_on_the_exported_model() {
-    let arch = Architecture::default_cpu();
-    let weights = random_weights(&arch, 7);
-    let encoder = Encoder::from_onnx_bytes(&encoder_onnx(&arch, &weights).unwrap()).unwrap();
-    let xs = inputs(&arch, 3);
-    let refs: Vec<&[f32]> = xs.iter().map(|v| v.as_slice()).collect();
-    let burn = network::embed(&arch, &weights, &refs, 3, &Device::flex()).unwrap();
-    let flat: Vec<f32> = xs.concat();
-    let tract = encoder.embed_batch(&flat, 3).unwrap();
-    assert_eq!(burn.len(), tract.len());
-    let worst = burn.iter().zip(&tract).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
-    assert!(worst < 1e-4, "largest difference {worst}");
-    // And the descriptors are not trivially equal across inputs.
-    let d = arch.descriptor_dim();
-    assert!(burn[..d].iter().zip(&burn[d..2 * d]).any(|(a, b)| (a - b).abs() > 1e-3));
+    for input_scale in [InputScale::LogOverMean, InputScale::Linear] {
+        let arch = Architecture { input_scale, ..Architecture::default_cpu() };
+        let weights = random_weights(&arch, 7);
+        let encoder = Encoder::from_onnx_bytes(&encoder_onnx(&arch, &weights).unwrap()).unwrap();
+        let xs = inputs(&arch, 3);
+        let refs: Vec<&[f32]> = xs.iter().map(|v| v.as_slice()).collect();
+        let burn = network::embed(&arch, &weights, &refs, 3, &Device::flex()).unwrap();
+        let flat: Vec<f32> = xs.concat();
+        let tract = encoder.embed_batch(&flat, 3).unwrap();
+        assert_eq!(burn.len(), tract.len());
+        let worst = burn.iter().zip(&tract).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+        assert!(worst < 1e-4, "{input_scale:?}: largest difference {worst}");
+        // And the descriptors are not trivially equal across inputs.
+        let d = arch.descriptor_dim();
+        assert!(burn[..d].iter().zip(&burn[d..2 * d]).any(|(a, b)| (a - b).abs() > 1e-3));
+    }
 }
 
 #[test]
@@ -50,7 +52,14 @@ fn sgd_matches_pytorch_update_rule() {
 
 #[test]
 fn checkpoints_round_trip_and_corruption_is_refused() {
-    let arch = Architecture { angle_bins: 8, range_bins: 16, channels: vec![2, 3], pool: (2, 2) };
+    let arch = Architecture {
+        angle_bins: 8,
+        range_bins: 16,
+        channels: vec![2, 3],
+        pools: vec![(2, 2); 2],
+        input_scale: InputScale::Linear,
+        center: false,
+    };
     let mut state = TrainState::new(TrainConfig::paper(&arch));
     state.epochs_done = 3;
     state.hard_negatives = vec![vec![1, 2, 3], vec![]];

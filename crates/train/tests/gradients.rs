@@ -5,12 +5,19 @@
 #![allow(clippy::unwrap_used)]
 
 use burn::tensor::{Device, Tensor, TensorData};
-use mmplace_model::onnx_writer::{Architecture, ConvWeights, random_weights};
+use mmplace_model::onnx_writer::{Architecture, ConvWeights, InputScale, random_weights};
 use mmplace_train::network::{self, L2_EPSILON};
 use mmplace_train::trainer::{triplet_gradient, triplet_loss};
 
 fn tiny() -> Architecture {
-    Architecture { angle_bins: 8, range_bins: 16, channels: vec![2, 3], pool: (2, 2) }
+    Architecture {
+        angle_bins: 8,
+        range_bins: 16,
+        channels: vec![2, 3],
+        pools: vec![(2, 2); 2],
+        input_scale: InputScale::Linear,
+        center: false,
+    }
 }
 
 /// Deterministic pseudo-random values in [0, 1).
@@ -50,7 +57,7 @@ fn reference_descriptor(arch: &Architecture, w: &[Vec<f64>], b: &[Vec<f64>], inp
                 }
             }
         }
-        let (ph, pw) = arch.pool;
+        let (ph, pw) = arch.pools[k];
         let (nh, nw) = (h / ph, wd / pw);
         let mut z = vec![0.0; co * nh * nw];
         for o in 0..co {

@@ -3,11 +3,18 @@
 
 #![allow(clippy::unwrap_used)]
 
-use mmplace_model::onnx_writer::Architecture;
+use mmplace_model::onnx_writer::{Architecture, InputScale};
 use mmplace_train::{Frames, MiningConfig, TrainConfig, TrainState, TrainingSet, run_epoch};
 
 fn arch() -> Architecture {
-    Architecture { angle_bins: 8, range_bins: 16, channels: vec![3, 4], pool: (2, 2) }
+    Architecture {
+        angle_bins: 8,
+        range_bins: 16,
+        channels: vec![3, 4],
+        pools: vec![(2, 2); 2],
+        input_scale: InputScale::Linear,
+        center: false,
+    }
 }
 
 /// Frames 1 m apart along x whose heatmaps carry two bright cells that move with position.

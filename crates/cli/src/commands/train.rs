@@ -6,8 +6,8 @@ use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use indicatif::ProgressBar;
 use mmplace_dataset::{Sequence, open_sequence};
-use mmplace_model::onnx_writer::{Architecture, encoder_onnx};
-use mmplace_train::{Event, Frames, TrainConfig, TrainState, TrainingSet, run_epoch};
+use mmplace_model::onnx_writer::{Architecture, InputScale, encoder_onnx};
+use mmplace_train::{Augment, Event, Frames, TrainConfig, TrainState, TrainingSet, run_epoch};
 
 use crate::output::write_bytes;
 use crate::pipeline::{Source, bar, model_inputs};
@@ -15,7 +15,7 @@ use crate::pipeline::{Source, bar, model_inputs};
 /// Encoder shapes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum Arch {
-    /// 32 × 512 input, channels 16-32-64-128, 512-d (CPU and browser sized).
+    /// 32 × 512 input, channels 16-32-64-128, 2048-d (CPU and browser sized).
     Default,
     /// The paper's 64 × 768 input, channels 64-128-256-512, 6144-d.
     Paper,
@@ -27,6 +27,24 @@ impl Arch {
         match self {
             Arch::Default => Architecture::default_cpu(),
             Arch::Paper => Architecture::paper(),
+        }
+    }
+}
+
+/// The input scaling the exported graph applies to the max-normalised heatmap.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum InputScaleArg {
+    /// ln(1 + x / mean(x)) per frame, inside the graph.
+    LogMean,
+    /// None: the linear heatmap ÷ max, as the paper's loader (for comparison).
+    Linear,
+}
+
+impl From<InputScaleArg> for InputScale {
+    fn from(a: InputScaleArg) -> Self {
+        match a {
+            InputScaleArg::LogMean => InputScale::LogOverMean,
+            InputScaleArg::Linear => InputScale::Linear,
         }
     }
 }
@@ -43,10 +61,21 @@ pub struct TrainArgs {
     /// Encoder architecture.
     #[arg(long, value_enum, default_value_t = Arch::Default)]
     arch: Arch,
+    /// Max-pool of each block as ANGLExRANGE, comma-separated (default: the architecture's,
+    /// 2x4 in every block).
+    #[arg(long, value_parser = parse_pools)]
+    pools: Option<Pools>,
+    /// Centre each descriptor (subtract its mean) before the L2 norm, in the graph.
+    #[arg(long)]
+    center: bool,
+    /// The input scaling the model carries in its graph.
+    #[arg(long, value_enum, default_value_t = InputScaleArg::LogMean)]
+    input_scale: InputScaleArg,
     /// Where to write the trained model (ONNX; the best epoch by validation recall@1).
     #[arg(long)]
     out: PathBuf,
-    /// Epochs in all (a resumed run goes on up to this many).
+    /// Epochs in all (a resumed run goes on up to this many); 0 writes the untrained model
+    /// (the seed's random weights), the baseline training has to beat.
     #[arg(long, default_value_t = 50)]
     epochs: usize,
     /// Triplets per optimiser step (paper 16, authors' code 8).
@@ -64,6 +93,13 @@ pub struct TrainArgs {
     /// Train on a random subset of this many queries per epoch (default: all).
     #[arg(long)]
     queries_per_epoch: Option<usize>,
+    /// Shift each training query up to this many input rows along angle, either way, at
+    /// random (a rotation of the radar).
+    #[arg(long, default_value_t = 0)]
+    augment_angle_rows: usize,
+    /// Shift each training query up to this many range bins, either way, at random.
+    #[arg(long, default_value_t = 0)]
+    augment_range_bins: usize,
     /// Use every k-th frame of each split (consecutive frames 10 Hz apart are near duplicates).
     #[arg(long, default_value_t = 1)]
     frame_stride: usize,
@@ -76,6 +112,26 @@ pub struct TrainArgs {
     /// Start afresh even if the checkpoint exists (it is overwritten).
     #[arg(long)]
     restart: bool,
+}
+
+/// Per-block pools from the command line.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Pools(Vec<(usize, usize)>);
+
+fn parse_pools(s: &str) -> Result<Pools, String> {
+    s.split(',')
+        .map(|p| {
+            let (a, r) = p.trim().split_once('x').ok_or_else(|| format!("`{p}`: want ANGLExRANGE, e.g. 2x4"))?;
+            let n = |v: &str| {
+                v.parse::<usize>()
+                    .ok()
+                    .filter(|&n| n > 0)
+                    .ok_or_else(|| format!("`{p}`: {v} is not a positive whole number"))
+            };
+            Ok((n(a)?, n(r)?))
+        })
+        .collect::<Result<Vec<_>, String>>()
+        .map(Pools)
 }
 
 /// Frames `indices` of `seq` as model inputs, with their positions.
@@ -91,10 +147,25 @@ fn checkpoint_path(args: &TrainArgs) -> PathBuf {
 
 /// Run `mmplace train`.
 pub fn run(args: TrainArgs) -> Result<()> {
-    if args.epochs == 0 || args.batch == 0 || args.frame_stride == 0 || args.workers == 0 {
-        bail!("--epochs, --batch, --frame-stride and --workers must be at least 1");
+    if args.batch == 0 || args.frame_stride == 0 || args.workers == 0 {
+        bail!("--batch, --frame-stride and --workers must be at least 1");
     }
-    let arch = args.arch.architecture();
+    let mut arch = Architecture { input_scale: args.input_scale.into(), ..args.arch.architecture() };
+    arch.center = args.center;
+    if let Some(Pools(pools)) = &args.pools {
+        if pools.len() != arch.channels.len() {
+            bail!(
+                "--pools gives {} pools for the {} blocks of --arch {:?}",
+                pools.len(),
+                arch.channels.len(),
+                args.arch
+            );
+        }
+        arch.pools = pools.clone();
+    }
+    if arch.descriptor_dim() == 0 {
+        bail!("a {}×{} input pools down to nothing with pools {:?}", arch.angle_bins, arch.range_bins, arch.pools);
+    }
     let mut config = TrainConfig::paper(&arch);
     config.epochs = args.epochs;
     config.batch_triplets = args.batch;
@@ -103,7 +174,14 @@ pub fn run(args: TrainArgs) -> Result<()> {
     config.seed = args.seed;
     config.queries_per_epoch = args.queries_per_epoch;
     config.workers = args.workers;
+    config.augment = Augment { angle_rows: args.augment_angle_rows, range_bins: args.augment_range_bins };
 
+    if args.epochs == 0 {
+        // No data and no checkpoint needed: the random initialisation of this seed, as ONNX.
+        write_model(&args.out, &arch, &TrainState::new(config))?;
+        eprintln!("untrained model (seed {}) written to {}", args.seed, args.out.display());
+        return Ok(());
+    }
     let ckpt = checkpoint_path(&args);
     let mut state = match std::fs::read(&ckpt) {
         Ok(bytes) if !args.restart => {
@@ -175,12 +253,13 @@ pub fn run(args: TrainArgs) -> Result<()> {
         };
         let report = run_epoch(&mut state, &data, &mut on_event).with_context(|| format!("epoch {epoch}"))?;
         eprintln!(
-            "epoch {:>2}: lr {:.5}  loss {:.4}  triplets {} (skipped {})  val recall@1 {:.3}  {:.1} triplets/s  cache {:.0} s  train {:.0} s  val {:.0} s",
+            "epoch {:>2}: lr {:.5}  loss {:.4}  triplets {} (skipped {}, violating negatives {})  val recall@1 {:.3}  {:.1} triplets/s  cache {:.0} s  train {:.0} s  val {:.0} s",
             report.epoch,
             report.learning_rate,
             report.loss,
             report.triplets,
             report.skipped,
+            report.violating_negatives,
             report.validation_recall_at_1,
             report.triplets_per_second(),
             report.cache_seconds,
