@@ -306,9 +306,10 @@ fn options_and_inputs_that_would_give_wrong_descriptors_are_refused() {
 
 #[test]
 fn a_map_without_a_recorded_encoder_is_accepted_and_says_so() {
-    let mut old = MapIndex::new(512).unwrap();
+    let dim = embedder().encoder().contract().descriptor_dim;
+    let mut old = MapIndex::new(dim).unwrap();
     old.add(
-        &[0.0; 512].map(|_: f32| 1.0 / 512f32.sqrt()),
+        &vec![1.0 / (dim as f32).sqrt(); dim],
         Place { pose: Pose::new(0.0, 0.0, 0.0), frame: 0, sequence: "s".into() },
     )
     .unwrap();

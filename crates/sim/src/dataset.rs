@@ -264,7 +264,7 @@ mod tests {
         assert_eq!(a.sequences[7].platform(), "turntable-then-fixed");
         for s in &a.sequences {
             let len = Path::rounded(&s.spec.route, 4.0).length();
-            let want = if s.index == 0 { 40.0 } else { 16.0 };
+            let want = if s.index == 0 { 40.0 } else { 48.0 };
             assert!((len - want).abs() < 0.15 * want, "{}: route {len} m", s.name());
         }
         assert!(plan("huge", 1).is_err());

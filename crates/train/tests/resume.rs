@@ -96,3 +96,29 @@ fn mismatched_inputs_are_refused_before_training() {
     assert_eq!(err, "training data: validation frame 5 has 127 values; the 8×16 encoder takes 128");
     assert_eq!(state.epochs_done, 0);
 }
+
+#[test]
+fn augmented_and_log_scaled_runs_are_reproducible_and_differ_from_plain_ones() {
+    use mmplace_train::Augment;
+    let data = data();
+    let run = |c: TrainConfig| {
+        let mut s = TrainState::new(c);
+        for _ in 0..2 {
+            run_epoch(&mut s, &data, &mut |_| {}).unwrap();
+        }
+        s
+    };
+    let mut shifted = config();
+    shifted.augment = Augment { angle_rows: 1, range_bins: 2 };
+    shifted.arch.input_scale = InputScale::LogOverMean.into();
+    let (a, b) = (run(shifted.clone()), run(shifted.clone()));
+    same(&a, &b);
+    // Every epoch reports its margin violations: at most `negatives` per triplet, at least one.
+    for r in &a.history {
+        assert!(r.violating_negatives >= r.triplets && r.violating_negatives <= 3 * r.triplets, "{r:?}");
+    }
+    // The shifts (and the scale) change what the network is trained on.
+    let mut unshifted = shifted;
+    unshifted.augment = Augment::default();
+    assert_ne!(run(unshifted).weights, a.weights);
+}
