@@ -61,8 +61,8 @@ pub struct TrainArgs {
     /// Encoder architecture.
     #[arg(long, value_enum, default_value_t = Arch::Default)]
     arch: Arch,
-    /// Max-pool of each block as ANGLExRANGE, comma-separated (default: the architecture's,
-    /// 2x4 in every block).
+    /// Max-pool of each block as ANGLExRANGE, comma-separated (default: the architecture's:
+    /// 2x4,2x4,2x2,2x2 for default, 2x4 in every block for paper).
     #[arg(long, value_parser = parse_pools)]
     pools: Option<Pools>,
     /// Centre each descriptor (subtract its mean) before the L2 norm, in the graph.
