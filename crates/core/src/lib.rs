@@ -6,6 +6,7 @@
 //! - [`heatmap`]: the range–azimuth heatmap of mmPlace, planned once and computed per frame.
 //! - [`pose`]: the pose type of odometry, maps and matches.
 //! - [`uart`]: the TI demo's UART data stream (frames, TLVs, the azimuth heatmap, points).
+//! - [`stitch`]: turntable heatmap stitching (RP-HC / FS-HC panoramas of a rotation cycle).
 //! - [`turntable`]: the turntable's serial line protocol (`docs/turntable-protocol.md`).
 //!
 //! Nothing here opens files, spawns threads, reads clocks or knows about JavaScript, so the
@@ -15,6 +16,7 @@ pub mod capture;
 pub mod config;
 pub mod heatmap;
 pub mod pose;
+pub mod stitch;
 pub mod turntable;
 pub mod uart;
 

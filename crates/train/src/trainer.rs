@@ -217,18 +217,38 @@ pub struct TrainingSet {
     pub database: Frames,
     /// Queries trained on.
     pub train_queries: Frames,
-    /// Queries for model selection.
+    /// Queries for model selection (against `database`).
     pub validation_queries: Frames,
+    /// Held-out worlds for model selection: when there are any, the best epoch is the one with
+    /// the best mean recall@1 over them, not over the training world's own validation pass
+    /// (which cannot see features specialising to the training world).
+    pub held_out: Vec<HeldOut>,
+}
+
+/// A validation world the training never sees: its own map and queries.
+#[derive(Debug, Clone, Default)]
+pub struct HeldOut {
+    /// Name shown in reports.
+    pub name: String,
+    /// Its map.
+    pub database: Frames,
+    /// Its queries.
+    pub queries: Frames,
 }
 
 impl TrainingSet {
     fn check(&self, arch: &Architecture) -> Result<(), TrainError> {
         let per = arch.angle_bins * arch.range_bins;
-        for (name, f) in [
-            ("database", &self.database),
-            ("train queries", &self.train_queries),
-            ("validation", &self.validation_queries),
-        ] {
+        let mut parts = vec![
+            ("database".to_string(), &self.database),
+            ("train queries".to_string(), &self.train_queries),
+            ("validation".to_string(), &self.validation_queries),
+        ];
+        for h in &self.held_out {
+            parts.push((format!("held-out {} map", h.name), &h.database));
+            parts.push((format!("held-out {} queries", h.name), &h.queries));
+        }
+        for (name, f) in parts {
             if f.is_empty() {
                 return Err(TrainError::Data(format!("no {name} frames")));
             }
@@ -264,8 +284,15 @@ pub struct EpochReport {
     /// Negatives that violated the margin, summed over the triplets (at most 10 per triplet).
     #[serde(default)]
     pub violating_negatives: usize,
-    /// Validation recall@1 after the epoch.
+    /// Validation recall@1 after the epoch: the selection score (the held-out worlds' mean
+    /// when there are any, else the training world's validation pass).
     pub validation_recall_at_1: f64,
+    /// The training world's own validation pass, when held-out worlds did the selecting.
+    #[serde(default)]
+    pub in_world_recall_at_1: Option<f64>,
+    /// Recall@1 on each held-out world, by name.
+    #[serde(default)]
+    pub held_out_recall_at_1: Vec<(String, f64)>,
     /// Seconds computing the feature cache (database and queries).
     pub cache_seconds: f64,
     /// Seconds computing gradients and stepping.
@@ -589,7 +616,7 @@ pub fn run_epoch(
     events(Event::Stage { epoch: epoch + 1, what: "validation", total: db_refs.len() + val_refs.len() });
     let db_now = embed_with_progress(&arch, &state.weights, &db_refs, config.workers, events)?;
     let val_now = embed_with_progress(&arch, &state.weights, &val_refs, config.workers, events)?;
-    let recall = validation_recall_at_1(
+    let in_world = validation_recall_at_1(
         &db_now,
         &data.database.positions,
         &val_now,
@@ -597,6 +624,27 @@ pub fn run_epoch(
         dim,
         config.mining.positive_radius_m,
     );
+    let mut held_out = Vec::with_capacity(data.held_out.len());
+    for h in &data.held_out {
+        let (map_refs, query_refs) = (h.database.input_refs(), h.queries.input_refs());
+        events(Event::Stage { epoch: epoch + 1, what: "held-out validation", total: map_refs.len() + query_refs.len() });
+        let map_now = embed_with_progress(&arch, &state.weights, &map_refs, config.workers, events)?;
+        let queries_now = embed_with_progress(&arch, &state.weights, &query_refs, config.workers, events)?;
+        let r = validation_recall_at_1(
+            &map_now,
+            &h.database.positions,
+            &queries_now,
+            &h.queries.positions,
+            dim,
+            config.mining.positive_radius_m,
+        );
+        held_out.push((h.name.clone(), r));
+    }
+    let recall = if held_out.is_empty() {
+        in_world
+    } else {
+        held_out.iter().map(|(_, r)| r).sum::<f64>() / held_out.len() as f64
+    };
     let report = EpochReport {
         epoch: epoch + 1,
         learning_rate: lr,
@@ -605,6 +653,8 @@ pub fn run_epoch(
         skipped,
         violating_negatives: triplets.iter().map(|t| t.negatives.len()).sum(),
         validation_recall_at_1: recall,
+        in_world_recall_at_1: (!held_out.is_empty()).then_some(in_world),
+        held_out_recall_at_1: held_out,
         cache_seconds,
         train_seconds,
         validation_seconds: t2.elapsed().as_secs_f64(),

@@ -44,6 +44,7 @@ fn data() -> TrainingSet {
         database: frames(60, 0.0, 1),
         train_queries: frames(60, 0.3, 2),
         validation_queries: frames(60, 0.6, 3),
+        held_out: vec![],
     }
 }
 

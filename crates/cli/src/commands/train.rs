@@ -7,7 +7,7 @@ use clap::{Args, ValueEnum};
 use indicatif::ProgressBar;
 use mmplace_dataset::{Sequence, open_sequence};
 use mmplace_model::onnx_writer::{Architecture, InputScale, encoder_onnx};
-use mmplace_train::{Augment, Event, Frames, TrainConfig, TrainState, TrainingSet, run_epoch};
+use mmplace_train::{Augment, Event, Frames, HeldOut, TrainConfig, TrainState, TrainingSet, run_epoch};
 
 use crate::output::write_bytes;
 use crate::pipeline::{Source, bar, model_inputs};
@@ -106,6 +106,14 @@ pub struct TrainArgs {
     /// Worker threads for gradients and embedding.
     #[arg(long, default_value_t = 2)]
     workers: usize,
+    /// Select the best epoch on worlds the training never sees: this dataset's
+    /// `--held-out-sequences`, each split into its map pass and revisits as `mmplace eval`
+    /// does (generate them with another seed than the test benchmark's).
+    #[arg(long, requires = "held_out_sequences")]
+    held_out_dataset: Option<PathBuf>,
+    /// Sequences of `--held-out-dataset` (comma-separated); selection is their mean recall@1.
+    #[arg(long, requires = "held_out_dataset", value_delimiter = ',')]
+    held_out_sequences: Vec<usize>,
     /// Checkpoint file (default: OUT with `.ckpt`); an existing one is resumed.
     #[arg(long)]
     checkpoint: Option<PathBuf>,
@@ -139,6 +147,33 @@ fn load_frames(seq: &Sequence, indices: &[usize], arch: &Architecture) -> Result
     let inputs = model_inputs(seq, indices, (arch.angle_bins, arch.range_bins), Source::Heatmaps)?;
     let positions = indices.iter().map(|&i| [seq.frames[i].pose.x_m, seq.frames[i].pose.y_m]).collect();
     Ok(Frames { positions, inputs })
+}
+
+/// The held-out validation worlds: map pass against revisits, every `--frame-stride`-th frame.
+fn held_out_worlds(args: &TrainArgs, arch: &Architecture) -> Result<Vec<HeldOut>> {
+    let Some(root) = &args.held_out_dataset else { return Ok(vec![]) };
+    let mut out = Vec::new();
+    for &n in &args.held_out_sequences {
+        let seq = open_sequence(root, n)?;
+        // The share only matters for sequences without recorded passes (real data).
+        let split = seq.test_split(10500.0 / 19000.0);
+        let every = |v: &[usize]| v.iter().copied().step_by(args.frame_stride).collect::<Vec<_>>();
+        eprintln!(
+            "held out {} of {}: map {}, queries {} (every {} frame{})",
+            seq.name,
+            root.display(),
+            split.database.len(),
+            split.queries.len(),
+            args.frame_stride,
+            if args.frame_stride == 1 { "" } else { "s" }
+        );
+        out.push(HeldOut {
+            name: seq.name.clone(),
+            database: load_frames(&seq, &every(&split.database), arch)?,
+            queries: load_frames(&seq, &every(&split.queries), arch)?,
+        });
+    }
+    Ok(out)
 }
 
 fn checkpoint_path(args: &TrainArgs) -> PathBuf {
@@ -225,6 +260,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
         database: load_frames(&seq, &every(&split.database), &arch)?,
         train_queries: load_frames(&seq, &every(&split.queries), &arch)?,
         validation_queries: load_frames(&seq, &every(&split.validation), &arch)?,
+        held_out: held_out_worlds(&args, &arch)?,
     };
 
     while state.epochs_done < state.config.epochs {
@@ -266,6 +302,10 @@ pub fn run(args: TrainArgs) -> Result<()> {
             report.train_seconds,
             report.validation_seconds
         );
+        if let Some(own) = report.in_world_recall_at_1 {
+            let each: Vec<String> = report.held_out_recall_at_1.iter().map(|(n, r)| format!("{n} {r:.3}")).collect();
+            eprintln!("          held out: {} (selection: their mean); training world's own {own:.3}", each.join(", "));
+        }
         // Checkpoint first, then the model: a crash between the two loses nothing.
         write_bytes(&ckpt, &state.to_bytes()?)?;
         write_model(&args.out, &arch, &state)?;
