@@ -141,3 +141,11 @@ pub fn load_encoder(path: Option<&Path>) -> Result<(Encoder, String)> {
         None => Ok((mmplace::default_model().context("the shipped model")?, DEFAULT_MODEL_LABEL.to_string())),
     }
 }
+
+/// The ONNX bytes of the model in `path`, or of the shipped one.
+pub fn model_bytes(path: Option<&Path>) -> Result<Vec<u8>> {
+    match path {
+        Some(path) => std::fs::read(path).with_context(|| format!("cannot read model {}", path.display())),
+        None => Ok(mmplace::DEFAULT_MODEL_ONNX.to_vec()),
+    }
+}

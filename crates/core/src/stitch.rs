@@ -30,6 +30,8 @@
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
+use std::sync::Arc;
+
 use crate::heatmap::Heatmap;
 
 /// Why a frame or the options cannot be used.
@@ -158,7 +160,10 @@ impl StitchOptions {
             ));
         }
         if self.range_bins == 0 || self.band_bins == 0 || self.band_bins > self.range_bins {
-            return bad(format!("range_bins {} and band_bins {} must be 1 ≤ band ≤ range", self.range_bins, self.band_bins));
+            return bad(format!(
+                "range_bins {} and band_bins {} must be 1 ≤ band ≤ range",
+                self.range_bins, self.band_bins
+            ));
         }
         if !(finite_pos(self.prior_window_deg) && finite_pos(self.fixed_step_deg)) {
             return bad("prior_window_deg and fixed_step_deg must be positive".into());
@@ -194,6 +199,8 @@ pub struct FrameSummary {
     /// First `range_bins` columns of each row, linear, as pushed.
     values: Vec<f32>,
     range_bins: usize,
+    /// Log range profile over the estimation FOV, mean removed.
+    profile: Vec<f32>,
 }
 
 impl FrameSummary {
@@ -207,26 +214,34 @@ impl FrameSummary {
             return Err(format!("{n} range bins; stitching uses the first {}", options.range_bins));
         }
         let r = options.range_bins;
+        let bands = r / options.band_bins;
         let mut values = Vec::with_capacity(a * r);
-        for row in heatmap.values.chunks_exact(n) {
-            values.extend_from_slice(&row[..r]);
+        let mut band_sums = vec![0.0f32; a * bands];
+        // One pass: copy, band sums, and the smallest value and the total (a NaN or an
+        // infinity makes the total non-finite); eight lanes so the sums vectorise.
+        let (mut total, mut smallest) = (0.0f64, f32::INFINITY);
+        for (row, sums) in heatmap.values.chunks_exact(n).zip(band_sums.chunks_exact_mut(bands)) {
+            let row = &row[..r];
+            values.extend_from_slice(row);
+            let (sum, min) = lane_sum_min(row);
+            total += f64::from(sum);
+            smallest = smallest.min(min);
+            for (b, s) in sums.iter_mut().enumerate() {
+                *s =
+                    lane_sum_min(&row[b * options.band_bins..(b + 1) * options.band_bins]).0 / options.band_bins as f32;
+            }
         }
-        if let Some(i) = values.iter().position(|v| !v.is_finite() || *v < 0.0) {
-            return Err(format!("cell (angle {}, range {}) is {} (want finite and ≥ 0)", i / r, i % r, values[i]));
+        if !total.is_finite() || smallest < 0.0 || smallest.is_nan() {
+            if let Some(i) = values.iter().position(|v| !v.is_finite() || *v < 0.0) {
+                return Err(format!("cell (angle {}, range {}) is {} (want finite and ≥ 0)", i / r, i % r, values[i]));
+            }
+            return Err("the heatmap's values add up to more than a float holds".into());
         }
-        let mean = values.iter().map(|&v| v as f64).sum::<f64>() / values.len() as f64;
+        let mean = total / values.len() as f64;
         if mean <= 0.0 {
             return Err("the heatmap is all zero".into());
         }
         let mean = mean as f32;
-        let bands = r / options.band_bins;
-        let mut band_sums = vec![0.0f32; a * bands];
-        for (row, sums) in values.chunks_exact(r).zip(band_sums.chunks_exact_mut(bands)) {
-            for (b, s) in sums.iter_mut().enumerate() {
-                *s = row[b * options.band_bins..(b + 1) * options.band_bins].iter().sum::<f32>()
-                    / options.band_bins as f32;
-            }
-        }
         let columns = options.grid_columns();
         let mut grid = vec![0.0f32; columns * bands];
         for c in 0..columns {
@@ -235,24 +250,36 @@ impl FrameSummary {
             let column = &mut grid[c * bands..(c + 1) * bands];
             for (b, g) in column.iter_mut().enumerate() {
                 let v = band_sums[lo * bands + b] * (1.0 - w) + band_sums[hi * bands + b] * w;
-                *g = (v / mean).ln_1p();
+                *g = fast_ln_1p(v / mean);
             }
             // Each column's own mean out: the antenna's gain over θ is a factor per column, an
             // offset in the log, and it turns with the radar, not with the scene.
             let m = column.iter().sum::<f32>() / bands as f32;
             column.iter_mut().for_each(|g| *g -= m);
         }
-        Ok(FrameSummary { grid, bands, columns, angle_bins: a, values, range_bins: r })
+        // The log range profile of the rows within the estimation FOV, mean removed.
+        let h = options.estimate_half_fov_deg;
+        let mut profile = vec![0.0f32; r];
+        for (i, row) in values.chunks_exact(r).enumerate() {
+            let theta = (2.0 * (a as f64 / 2.0 - i as f64) / a as f64).clamp(-1.0, 1.0).asin().to_degrees();
+            if theta.abs() <= h {
+                profile.iter_mut().zip(row).for_each(|(p, v)| *p += v);
+            }
+        }
+        let m = profile.iter().sum::<f32>() / r as f32;
+        if m > 0.0 {
+            profile.iter_mut().for_each(|v| *v = fast_ln_1p(*v / m));
+        }
+        let m = profile.iter().sum::<f32>() / r as f32;
+        profile.iter_mut().for_each(|v| *v -= m);
+        Ok(FrameSummary { grid, bands, columns, angle_bins: a, values, range_bins: r, profile })
     }
 
-    /// Linear value at fractional sin θ row position and range bin (0 outside).
-    fn sample(&self, sin_theta: f64, range: isize) -> f32 {
-        if range < 0 || range as usize >= self.range_bins {
-            return 0.0;
-        }
+    /// Row `(lo, hi, weight of hi)` of the sin θ grid at `sin_theta`, and the two rows' values.
+    fn rows_at(&self, sin_theta: f64) -> (&[f32], &[f32], f32) {
         let (lo, hi, w) = row_weights(sin_theta, self.angle_bins);
-        let r = range as usize;
-        self.values[lo * self.range_bins + r] * (1.0 - w) + self.values[hi * self.range_bins + r] * w
+        let r = self.range_bins;
+        (&self.values[lo * r..(lo + 1) * r], &self.values[hi * r..(hi + 1) * r], w)
     }
 }
 
@@ -299,24 +326,57 @@ pub fn estimate_offset(
     // Keep a quarter of the FOV overlapping at the window's edge.
     let k_max = (cols as isize * 3) / 4;
     let (k_lo, k_hi) = (k_lo.max(-k_max), k_hi.min(k_max));
-    let scores: Vec<(isize, f64)> = (k_lo..=k_hi).map(|k| (k, overlap_cosine(previous, current, k, cols, bands))).collect();
-    let Some(&(best_k, best)) = scores.iter().max_by(|a, b| a.1.total_cmp(&b.1)) else {
-        return OffsetEstimate { angle_deg: centre_deg, range_bins: 0.0, similarity: 0.0, contrast: 0.0, confident: false };
+    let score = |k: isize| overlap_cosine(previous, current, k, cols, bands);
+    // Coarse: every other shift (a return's peak in θ is a beam, several degrees, wide).
+    let coarse: Vec<(isize, f64)> = (k_lo..=k_hi).step_by(2).map(|k| (k, score(k))).collect();
+    let Some(i) = (0..coarse.len()).max_by(|&a, &b| coarse[a].1.total_cmp(&coarse[b].1)) else {
+        return OffsetEstimate {
+            angle_deg: centre_deg,
+            range_bins: 0.0,
+            similarity: 0.0,
+            contrast: 0.0,
+            confident: false,
+        };
     };
-    let i = (best_k - k_lo) as usize;
-    // Other local maxima (the window's ends count when they rise towards the edge).
-    let other = (0..scores.len())
+    // Other local maxima of the coarse curve (the window's ends count when they rise to it).
+    let other = (0..coarse.len())
         .filter(|&j| j.abs_diff(i) > 1)
         .filter(|&j| {
-            let s = scores[j].1;
-            (j == 0 || scores[j - 1].1 <= s) && (j + 1 == scores.len() || scores[j + 1].1 <= s)
+            let s = coarse[j].1;
+            (j == 0 || coarse[j - 1].1 <= s) && (j + 1 == coarse.len() || coarse[j + 1].1 <= s)
         })
-        .map(|j| scores[j].1)
+        .map(|j| coarse[j].1)
         .fold(f64::NEG_INFINITY, f64::max);
-    let contrast = if other.is_finite() { best - other } else { best - scores.iter().map(|s| s.1).fold(best, f64::min) };
-    let frac = if i > 0 && i + 1 < scores.len() { parabola_peak(scores[i - 1].1, best, scores[i + 1].1) } else { 0.0 };
+    // Fine: the neighbours of the coarse peak, then a parabola through the best and its two.
+    let mut fine: Vec<(isize, f64)> = Vec::with_capacity(5);
+    let mut at = |k: isize| -> Option<f64> {
+        if k < k_lo || k > k_hi {
+            return None;
+        }
+        if let Some(&(_, v)) = coarse.iter().chain(fine.iter()).find(|e| e.0 == k) {
+            return Some(v);
+        }
+        let v = score(k);
+        fine.push((k, v));
+        Some(v)
+    };
+    let kc = coarse[i].0;
+    let (mut best_k, mut best) = (kc, coarse[i].1);
+    for k in [kc - 1, kc + 1] {
+        if let Some(v) = at(k)
+            && v > best
+        {
+            (best_k, best) = (k, v);
+        }
+    }
+    let contrast =
+        if other.is_finite() { best - other } else { best - coarse.iter().map(|s| s.1).fold(best, f64::min) };
+    let frac = match (at(best_k - 1), at(best_k + 1)) {
+        (Some(a), Some(c)) => parabola_peak(a, best, c),
+        _ => 0.0,
+    };
     let angle_deg = (best_k as f64 + frac) * step;
-    let range_bins = range_shift(previous, current, angle_deg, options);
+    let range_bins = range_shift(previous, current, options);
     OffsetEstimate {
         angle_deg,
         range_bins,
@@ -336,16 +396,66 @@ fn overlap_cosine(previous: &FrameSummary, current: &FrameSummary, k: isize, col
     let p0 = (c0 as isize + k) as usize;
     let a = &previous.grid[p0 * bands..(p0 + c1 - c0) * bands];
     let b = &current.grid[c0 * bands..c1 * bands];
-    let (mut ab, mut aa, mut bb) = (0.0f32, 0.0f32, 0.0f32);
-    for (x, y) in a.iter().zip(b) {
-        ab += x * y;
-        aa += x * x;
-        bb += y * y;
+    cosine(a, b)
+}
+
+/// ln(1 + x) for x ≥ 0 to about 1e-5 (exponent bits plus the atanh series of the mantissa):
+/// the estimator takes a few thousand per frame, and the library's `ln_1p` would cost more
+/// than all the rest of it.
+fn fast_ln_1p(x: f32) -> f32 {
+    let y = 1.0 + x.max(0.0);
+    if !y.is_finite() {
+        return y;
     }
-    if aa <= 0.0 || bb <= 0.0 {
+    let bits = y.to_bits();
+    let exponent = ((bits >> 23) & 0xff) as i32 - 127;
+    let m = f32::from_bits((bits & 0x007f_ffff) | 0x3f80_0000);
+    let t = (m - 1.0) / (m + 1.0);
+    let t2 = t * t;
+    exponent as f32 * std::f32::consts::LN_2 + 2.0 * t * (1.0 + t2 * (1.0 / 3.0 + t2 * (0.2 + t2 * (1.0 / 7.0))))
+}
+
+/// Sum and minimum of `v` in eight lanes (NaN poisons the sum).
+fn lane_sum_min(v: &[f32]) -> (f32, f32) {
+    let (mut sum, mut min) = ([0.0f32; 8], [f32::INFINITY; 8]);
+    let chunks = v.chunks_exact(8);
+    let rest = chunks.remainder();
+    for c in chunks {
+        for l in 0..8 {
+            sum[l] += c[l];
+            min[l] = min[l].min(c[l]);
+        }
+    }
+    let (mut s, mut m) = (sum.iter().sum::<f32>(), min.iter().copied().fold(f32::INFINITY, f32::min));
+    for &x in rest {
+        s += x;
+        m = m.min(x);
+    }
+    (s, m)
+}
+
+/// Cosine of two equal-length vectors, 0 if either is zero; eight lanes so it vectorises.
+fn cosine(a: &[f32], b: &[f32]) -> f64 {
+    let (mut ab, mut aa, mut bb) = ([0.0f32; 8], [0.0f32; 8], [0.0f32; 8]);
+    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
+    let (ra, rb) = (ca.remainder(), cb.remainder());
+    for (x, y) in ca.zip(cb) {
+        for l in 0..8 {
+            ab[l] += x[l] * y[l];
+            aa[l] += x[l] * x[l];
+            bb[l] += y[l] * y[l];
+        }
+    }
+    let (mut sab, mut saa, mut sbb): (f32, f32, f32) = (ab.iter().sum(), aa.iter().sum(), bb.iter().sum());
+    for (x, y) in ra.iter().zip(rb) {
+        sab += x * y;
+        saa += x * x;
+        sbb += y * y;
+    }
+    if saa <= 0.0 || sbb <= 0.0 {
         return 0.0;
     }
-    (ab / (aa.sqrt() * bb.sqrt())) as f64
+    (sab / (saa.sqrt() * sbb.sqrt())) as f64
 }
 
 /// Offset of a parabola's vertex through (−1, a), (0, b), (1, c), within ±0.5.
@@ -357,47 +467,18 @@ fn parabola_peak(a: f64, b: f64, c: f64) -> f64 {
     (0.5 * (a - c) / d).clamp(-0.5, 0.5)
 }
 
-/// The range shift at rotation `angle_deg`: the best cosine of the two frames' log range
-/// profiles summed over the rows that see the overlap.
-fn range_shift(previous: &FrameSummary, current: &FrameSummary, angle_deg: f64, options: &StitchOptions) -> f64 {
-    let h = options.estimate_half_fov_deg;
-    // The overlap in each frame's own θ: the current frame's θ ∈ [−h, h] ∩ [−h − Δψ, h − Δψ].
-    let (lo, hi) = ((-h).max(-h - angle_deg), h.min(h - angle_deg));
-    if hi <= lo {
-        return 0.0;
-    }
-    let profile = |f: &FrameSummary, lo: f64, hi: f64| {
-        let mut p = vec![0.0f32; f.range_bins];
-        for i in 0..f.angle_bins {
-            let s = 2.0 * (f.angle_bins as f64 / 2.0 - i as f64) / f.angle_bins as f64;
-            let theta = s.clamp(-1.0, 1.0).asin().to_degrees();
-            if theta >= lo && theta <= hi {
-                for (acc, v) in p.iter_mut().zip(&f.values[i * f.range_bins..(i + 1) * f.range_bins]) {
-                    *acc += v;
-                }
-            }
-        }
-        let m = p.iter().sum::<f32>() / p.len() as f32;
-        if m > 0.0 {
-            p.iter_mut().for_each(|v| *v = (*v / m).ln_1p());
-        }
-        let mean = p.iter().sum::<f32>() / p.len() as f32;
-        p.iter_mut().for_each(|v| *v -= mean);
-        p
-    };
-    let prev = profile(previous, lo + angle_deg, hi + angle_deg);
-    let cur = profile(current, lo, hi);
+/// The range shift: the best cosine of the two frames' log range profiles over the
+/// estimation FOV (each computed once per frame; a 15° step leaves 5/6 of the FOV shared).
+fn range_shift(previous: &FrameSummary, current: &FrameSummary, options: &StitchOptions) -> f64 {
+    let (prev, cur) = (&previous.profile, &current.profile);
     let n = cur.len() as isize;
     let m = options.max_range_shift_bins as isize;
     let score = |s: isize| {
-        let (mut ab, mut aa, mut bb) = (0.0f32, 0.0f32, 0.0f32);
-        for r in 0.max(-s)..n.min(n - s) {
-            let (x, y) = (prev[(r + s) as usize], cur[r as usize]);
-            ab += x * y;
-            aa += x * x;
-            bb += y * y;
+        let (r0, r1) = (0.max(-s), n.min(n - s));
+        if r1 <= r0 {
+            return 0.0;
         }
-        if aa <= 0.0 || bb <= 0.0 { 0.0 } else { (ab / (aa.sqrt() * bb.sqrt())) as f64 }
+        cosine(&prev[(r0 + s) as usize..(r1 + s) as usize], &cur[r0 as usize..r1 as usize])
     };
     let scores: Vec<f64> = (-m..=m).map(score).collect();
     let Some((i, _)) = scores.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)) else { return 0.0 };
@@ -461,7 +542,8 @@ impl Panorama {
     }
     /// Azimuth span of the boresights, degrees.
     pub fn span_deg(&self) -> f64 {
-        let (lo, hi) = self.azimuths_deg.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &a| (l.min(a), h.max(a)));
+        let (lo, hi) =
+            self.azimuths_deg.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &a| (l.min(a), h.max(a)));
         hi - lo
     }
     /// The first frame's index.
@@ -495,8 +577,9 @@ pub struct StitchCounters {
     pub short_cycles: u64,
 }
 
+/// A frame kept for the cycle: shared between the cycle and the last-frame slot (no copy).
 struct Stored {
-    summary: FrameSummary,
+    summary: Arc<FrameSummary>,
     step: CycleStep,
 }
 
@@ -527,7 +610,14 @@ impl Stitcher {
     /// A stitcher with these options.
     pub fn new(options: StitchOptions) -> Result<Self, StitchError> {
         options.check()?;
-        Ok(Stitcher { options, last: None, cycle: Vec::new(), direction: 0, last_rotation: 0.0, counters: StitchCounters::default() })
+        Ok(Stitcher {
+            options,
+            last: None,
+            cycle: Vec::new(),
+            direction: 0,
+            last_rotation: 0.0,
+            counters: StitchCounters::default(),
+        })
     }
 
     /// The options.
@@ -562,7 +652,7 @@ impl Stitcher {
         {
             return Err(bad(format!("turntable angle {t} is not finite")));
         }
-        let summary = FrameSummary::new(heatmap, &self.options).map_err(bad)?;
+        let summary = Arc::new(FrameSummary::new(heatmap, &self.options).map_err(bad)?);
         if let Some(last) = &self.last
             && last.summary.angle_bins != summary.angle_bins
         {
@@ -600,22 +690,27 @@ impl Stitcher {
         let moving = offset.angle_deg.abs() >= self.options.dwell_deg;
         let sign: i8 = if offset.angle_deg > 0.0 { 1 } else { -1 };
         let mut done = None;
-        if !self.cycle.is_empty() && (!moving || sign != self.direction || self.cycle.len() >= self.options.max_cycle_frames) {
+        if !self.cycle.is_empty()
+            && (!moving || sign != self.direction || self.cycle.len() >= self.options.max_cycle_frames)
+        {
             if !moving {
                 // The first frame at rest is the sweep's end stop: it closes the cycle, so a
                 // cycle runs from stop to stop and its middle is the sweep's.
-                self.cycle.push(Stored { summary: summary.clone(), step });
+                self.cycle.push(Stored { summary: Arc::clone(&summary), step });
             }
             done = self.close_cycle();
         }
         if moving {
             if self.cycle.is_empty() {
                 // The cycle starts at the frame before the first moving step (the end stop).
-                let anchor = Stored { summary: last.summary.clone(), step: CycleStep { offset: zero_offset(), fallback: None, ..last.step } };
+                let anchor = Stored {
+                    summary: Arc::clone(&last.summary),
+                    step: CycleStep { offset: zero_offset(), fallback: None, ..last.step },
+                };
                 self.cycle.push(anchor);
                 self.direction = sign;
             }
-            self.cycle.push(Stored { summary: summary.clone(), step });
+            self.cycle.push(Stored { summary: Arc::clone(&summary), step });
         }
         self.last = Some(Stored { summary, step });
         Ok(done)
@@ -677,20 +772,28 @@ impl Stitcher {
                 if theta.abs() > o.frame_half_fov_deg {
                     continue;
                 }
-                let s = theta.to_radians().sin();
-                let row = &mut values[p * r..(p + 1) * r];
-                for (k, cell) in row.iter_mut().enumerate() {
-                    let src = k as isize - shift;
-                    if src < 0 || src as usize >= f.summary.range_bins {
-                        continue;
-                    }
-                    let v = f.summary.sample(s, src);
-                    match o.blend {
-                        Blend::Max => *cell = cell.max(v),
-                        Blend::Mean => {
-                            *cell += v;
-                            counts[p * r + k] += 1;
+                let (lo, hi, w) = f.summary.rows_at(theta.to_radians().sin());
+                // Panorama bins k whose source bin k − shift exists.
+                let k0 = shift.max(0) as usize;
+                let k1 = ((r as isize + shift).min(r as isize)).max(0) as usize;
+                if k1 <= k0 {
+                    continue;
+                }
+                let s0 = (k0 as isize - shift) as usize;
+                let n = k1 - k0;
+                let row = &mut values[p * r + k0..p * r + k1];
+                let (lo, hi) = (&lo[s0..s0 + n], &hi[s0..s0 + n]);
+                match o.blend {
+                    Blend::Max => {
+                        for ((cell, a), b) in row.iter_mut().zip(lo).zip(hi) {
+                            *cell = cell.max(a + (b - a) * w);
                         }
+                    }
+                    Blend::Mean => {
+                        for ((cell, a), b) in row.iter_mut().zip(lo).zip(hi) {
+                            *cell += a + (b - a) * w;
+                        }
+                        counts[p * r + k0..p * r + k1].iter_mut().for_each(|c| *c += 1);
                     }
                 }
             }
@@ -737,6 +840,19 @@ mod tests {
         // Vertex of −(x − 0.3)²: samples at −1, 0, 1.
         let f = |x: f64| -(x - 0.3) * (x - 0.3);
         assert!((parabola_peak(f(-1.0), f(0.0), f(1.0)) - 0.3).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_fast_log_is_the_log() {
+        let mut worst = 0.0f64;
+        let mut x = 0.0f32;
+        while x < 1e6 {
+            let want = f64::from(x).ln_1p();
+            worst = worst.max((f64::from(fast_ln_1p(x)) - want).abs() / want.max(1.0));
+            x = x * 1.013 + 1e-4;
+        }
+        assert!(worst < 2e-5, "worst relative error {worst}");
+        assert_eq!(fast_ln_1p(0.0), 0.0);
     }
 
     #[test]

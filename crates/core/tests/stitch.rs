@@ -4,7 +4,9 @@
 //! the 8-element virtual array's own array factor, the radar turned by a known schedule.
 
 use mmplace_core::Heatmap;
-use mmplace_core::stitch::{Blend, Fallback, Panorama, StitchError, StitchMethod, StitchOptions, Stitcher, estimate_offset, FrameSummary};
+use mmplace_core::stitch::{
+    Blend, Fallback, FrameSummary, Panorama, StitchError, StitchMethod, StitchOptions, Stitcher, estimate_offset,
+};
 
 const A: usize = 64;
 const R: usize = 768;
@@ -73,7 +75,9 @@ fn summary(h: &Heatmap) -> FrameSummary {
 fn the_rotation_between_neighbours_is_recovered_to_under_a_grid_step() {
     let o = StitchOptions::default();
     let targets = scene(1, 60);
-    for (k, &(psi, step)) in [(-80.0, 14.3), (-20.0, -7.7), (10.0, 3.2), (35.0, 9.6), (0.0, 0.4), (50.0, -15.0)].iter().enumerate() {
+    for (k, &(psi, step)) in
+        [(-80.0, 14.3), (-20.0, -7.7), (10.0, 3.2), (35.0, 9.6), (0.0, 0.4), (50.0, -15.0)].iter().enumerate()
+    {
         let a = summary(&render(&targets, psi, 0.0, 10 + k as u64));
         let b = summary(&render(&targets, psi + step, 0.0, 20 + k as u64));
         let e = estimate_offset(&a, &b, &o, 0.0, o.max_step_deg);
@@ -239,4 +243,3 @@ fn bad_frames_are_refused_with_where_and_what() {
     assert!(st.push(&render(&scene(6, 10), 8.0, 0.0, 4), None).is_ok());
     assert_eq!(st.counters().frames, 2);
 }
-

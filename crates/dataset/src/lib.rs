@@ -284,6 +284,22 @@ impl Sequence {
         self.per_frame(|f, i| Some((*f.lateral_offset_m.get(i)?, *f.rotation_offset_deg.get(i)?)))
     }
 
+    /// Per-frame whether the turntable was sweeping, when the simulator recorded it.
+    pub fn turntable_on(&self) -> Option<Vec<bool>> {
+        self.per_frame(|f, i| f.turntable_on.get(i).copied())
+    }
+
+    /// Per-frame turntable angle (degrees, counter-clockwise), when recorded.
+    pub fn turntable_deg(&self) -> Option<Vec<f64>> {
+        self.per_frame(|f, i| f.turntable_deg.get(i).copied())
+    }
+
+    /// Per-frame heading of the radar itself (vehicle yaw + turntable, degrees), when recorded:
+    /// the truth for the rotation between neighbouring frames.
+    pub fn radar_heading_deg(&self) -> Option<Vec<f64>> {
+        self.per_frame(|f, i| f.radar_pose.get(i).map(|p| p[2]))
+    }
+
     fn per_frame<T>(&self, get: impl Fn(&FrameFacts, usize) -> Option<T>) -> Option<Vec<T>> {
         let facts = &self.meta.as_ref()?.per_frame;
         self.frames.iter().map(|f| get(facts, f.index)).collect()

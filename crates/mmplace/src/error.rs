@@ -1,5 +1,6 @@
 //! One error type for every adapter, with a stable kind for the browser and the gateway.
 
+use mmplace_core::stitch::StitchError;
 use mmplace_core::{CaptureError, ConfigError, HeatmapError};
 use mmplace_dataset::OdometryError;
 use mmplace_index::IndexError;
@@ -22,6 +23,9 @@ pub enum Error {
     /// Loading or running the encoder.
     #[error(transparent)]
     Model(#[from] ModelError),
+    /// Turntable stitching.
+    #[error("stitching: {0}")]
+    Stitch(#[from] StitchError),
     /// The map.
     #[error(transparent)]
     Index(#[from] IndexError),
@@ -51,7 +55,7 @@ pub enum Error {
 }
 
 impl Error {
-    /// A short stable name of what went wrong (`config`, `capture`, `heatmap`, `model`, `index`,
+    /// A short stable name of what went wrong (`config`, `capture`, `heatmap`, `model`, `stitch`, `index`,
     /// `odometry`, `encoder-mismatch`, `io`, `finished`, `no-encoder`), for JavaScript and JSON.
     pub fn kind(&self) -> &'static str {
         match self {
@@ -59,6 +63,7 @@ impl Error {
             Error::Capture(_) => "capture",
             Error::Heatmap(_) => "heatmap",
             Error::Model(_) => "model",
+            Error::Stitch(_) => "stitch",
             Error::Index(_) => "index",
             Error::Odometry(_) => "odometry",
             Error::EncoderMismatch { .. } => "encoder-mismatch",

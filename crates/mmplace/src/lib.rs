@@ -6,6 +6,7 @@
 //! bytes ──► source (CaptureStream | UdpStream) ──► RawFrame ──► HeatmapPlan ──► Heatmap
 //!       ──► source (UartStream: TI demo TLV 4) ──► range spectra ──┘
 //!       ──► Embedder (tract encoder) ──► descriptor ──► Matcher (map) ──► PlaceMatch
+//! Heatmap (+ turntable angle) ──► Stitcher ──► Panorama per rotation cycle ──► descriptor
 //! ```
 //!
 //! - [`load_radar_config`]: a TI `.cfg` (any encoding) or the JSON form, with overrides.
@@ -13,6 +14,8 @@
 //!   back per complete frame with the heatmap, the descriptor and the best matches.
 //! - [`MapBuilder`] and [`Matcher`]: maps made, extended and queried only with the encoder
 //!   that made them (the map file records it).
+//! - [`Stitcher`]: turntable frames stitched into one panorama per rotation cycle (RP-HC or
+//!   FS-HC), described by the same encoder run over the panorama ([`panorama_encoder`]).
 //! - [`evaluate`]: the paper's metrics on descriptors; [`Event`]: progress for long work.
 //!
 //! No files, threads, clocks or JavaScript in its code: bytes in, values out (it uses
@@ -52,6 +55,7 @@ mod map;
 mod pipeline;
 mod progress;
 mod source;
+mod stitch;
 
 pub use error::Error;
 pub use eval::{EvalInput, Evaluation, Hubness, RETRIEVED, evaluate};
@@ -59,6 +63,10 @@ pub use map::{IndexKind, MapBuilder, Matcher, PlaceMatch, PosePrior, encoder_rec
 pub use pipeline::{Clock, Embedder, FrameOutput, Pipeline, PipelineOptions, StageTimings};
 pub use progress::{Event, quiet};
 pub use source::{CaptureStream, GapPolicy, InputFormat, SourceCounters, UartStream, UdpStream};
+pub use stitch::{
+    Blend, CycleStep, Fallback, OffsetEstimate, Panorama, StitchCounters, StitchError, StitchMethod, StitchOptions,
+    StitchedPlace, Stitcher, panorama_encoder, panorama_input,
+};
 
 pub use mmplace_core::config::{ConfigFormat, ConfigOverrides, LoadedConfig, load_radar_config};
 pub use mmplace_core::turntable::{TurntableCounters, TurntableDecoder, TurntableSample};

@@ -110,7 +110,32 @@ pub struct Encoder {
 impl Encoder {
     /// Load an ONNX model from bytes and check its contract.
     pub fn from_onnx_bytes(bytes: &[u8]) -> Result<Self, ModelError> {
-        let model = tract_onnx::onnx().model_for_read(&mut std::io::Cursor::new(bytes)).map_err(load_err)?;
+        Self::load(bytes, None)
+    }
+
+    /// The same model run over inputs of `angle_bins` rows instead of its own: a fully
+    /// convolutional encoder (convolutions, pools, flatten) applied to a wider heatmap, such as
+    /// a turntable panorama; its descriptor grows with the rows. Refused when the graph cannot
+    /// take the new shape (a fixed reshape, say). The identity names the rows, so a map made
+    /// this way is never queried with single frames.
+    pub fn from_onnx_bytes_with_rows(bytes: &[u8], angle_bins: usize) -> Result<Self, ModelError> {
+        if angle_bins == 0 {
+            return Err(ModelError::Input("an input needs at least one row".into()));
+        }
+        Self::load(bytes, Some(angle_bins))
+    }
+
+    fn load(bytes: &[u8], rows: Option<usize>) -> Result<Self, ModelError> {
+        let mut model = tract_onnx::onnx().model_for_read(&mut std::io::Cursor::new(bytes)).map_err(load_err)?;
+        if let Some(rows) = rows {
+            let typed = model.clone().into_typed().map_err(load_err)?;
+            let own = Self::check_facts(&typed)?;
+            let fact = f32::fact([1, 1, rows, own.range_bins]);
+            model = model
+                .with_input_fact(0, fact.into())
+                .and_then(|m| m.with_output_fact(0, InferenceFact::default()))
+                .map_err(|e| ModelError::Contract(format!("cannot run the model over {rows} rows: {e:#}")))?;
+        }
         if model.inputs.len() != 1 || model.outputs.len() != 1 {
             return Err(ModelError::Contract(format!(
                 "{} inputs and {} outputs; an encoder has one of each",
@@ -118,8 +143,9 @@ impl Encoder {
                 model.outputs.len()
             )));
         }
-        let typed = model.clone().into_typed().map_err(|e| {
-            ModelError::Contract(format!("the input shape must be [N, 1, A, R] with A and R fixed ({e})"))
+        let typed = model.clone().into_typed().map_err(|e| match rows {
+            Some(rows) => ModelError::Contract(format!("the model cannot take {rows} input rows ({e})")),
+            None => ModelError::Contract(format!("the input shape must be [N, 1, A, R] with A and R fixed ({e})")),
         })?;
         let contract = Self::check_facts(&typed)?;
         // The plan runs one heatmap at a time: tract optimises a fixed shape much further than a
@@ -145,7 +171,11 @@ impl Encoder {
             decluttered
         };
         let plan = single.into_optimized().map_err(load_err)?.into_runnable().map_err(load_err)?;
-        let encoder = Encoder { plan, contract, identity: EncoderIdentity::of_onnx(bytes) };
+        let mut identity = EncoderIdentity::of_onnx(bytes);
+        if let Some(rows) = rows {
+            identity.input_transform = format!("{}, over {rows} rows", identity.input_transform);
+        }
+        let encoder = Encoder { plan, contract, identity };
         encoder.check_normalised()?;
         Ok(encoder)
     }

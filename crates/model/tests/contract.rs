@@ -99,6 +99,34 @@ fn our_writer_matches_a_plain_rust_forward_pass() {
 }
 
 #[test]
+fn the_same_weights_run_over_more_rows_as_a_plain_forward_pass_of_the_wider_input() {
+    let arch = Architecture {
+        angle_bins: 8,
+        range_bins: 32,
+        channels: vec![3, 5],
+        pools: vec![(2, 4), (2, 2)],
+        input_scale: InputScale::Linear,
+        center: false,
+    };
+    let weights = random_weights(&arch, 11);
+    let bytes = encoder_onnx(&arch, &weights).unwrap();
+    let wide = Encoder::from_onnx_bytes_with_rows(&bytes, 24).unwrap();
+    let wider = Architecture { angle_bins: 24, ..arch.clone() };
+    assert_eq!(wide.contract().angle_bins, 24);
+    assert_eq!(wide.contract().descriptor_dim, wider.descriptor_dim());
+    let x: Vec<f32> = (0..24 * 32).map(|i| ((i * 53) % 97) as f32 / 96.0).collect();
+    let got = wide.embed(&x).unwrap();
+    let want = reference(&wider, &weights, &x);
+    let worst = got.iter().zip(&want).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
+    assert!(worst < 1e-5, "max |tract − reference| = {worst}");
+    // Its identity is not the single-frame encoder's: maps of the two never mix.
+    let single = Encoder::from_onnx_bytes(&bytes).unwrap();
+    assert_eq!(single.identity().sha256, wide.identity().sha256);
+    assert_ne!(single.identity(), wide.identity());
+    assert!(matches!(Encoder::from_onnx_bytes_with_rows(&bytes, 0), Err(ModelError::Input(_))));
+}
+
+#[test]
 fn the_log_input_scale_in_the_graph_is_ln_1_plus_x_over_the_frame_mean() {
     let arch = Architecture {
         angle_bins: 8,

@@ -16,7 +16,9 @@ pub mod trainer;
 
 pub use checkpoint::TrainState;
 pub use mining::MiningConfig;
-pub use trainer::{Augment, EpochReport, Event, Frames, HeldOut, TrainConfig, TrainingSet, run_epoch, validation_recall_at_1};
+pub use trainer::{
+    Augment, EpochReport, Event, Frames, HeldOut, TrainConfig, TrainingSet, run_epoch, validation_recall_at_1,
+};
 
 use thiserror::Error;
 

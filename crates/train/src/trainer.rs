@@ -627,7 +627,11 @@ pub fn run_epoch(
     let mut held_out = Vec::with_capacity(data.held_out.len());
     for h in &data.held_out {
         let (map_refs, query_refs) = (h.database.input_refs(), h.queries.input_refs());
-        events(Event::Stage { epoch: epoch + 1, what: "held-out validation", total: map_refs.len() + query_refs.len() });
+        events(Event::Stage {
+            epoch: epoch + 1,
+            what: "held-out validation",
+            total: map_refs.len() + query_refs.len(),
+        });
         let map_now = embed_with_progress(&arch, &state.weights, &map_refs, config.workers, events)?;
         let queries_now = embed_with_progress(&arch, &state.weights, &query_refs, config.workers, events)?;
         let r = validation_recall_at_1(

@@ -74,6 +74,38 @@ pub fn heatmap_png(img: &HeatmapImage, width_px: u32, height_px: u32) -> Result<
     canvas.finish_png()
 }
 
+/// Several heatmaps in one PNG, `columns` per row of panels, each `panel_w` × `panel_h`
+/// pixels and drawn as [`heatmap_png`] draws it alone (own axes, title and colour bar).
+///
+/// # Errors
+///
+/// As [`heatmap_png`] for any panel, and [`VizError::Empty`] for no panels or no columns.
+pub fn heatmap_grid_png(
+    panels: &[HeatmapImage],
+    columns: usize,
+    panel_w: u32,
+    panel_h: u32,
+) -> Result<Vec<u8>, VizError> {
+    if panels.is_empty() || columns == 0 {
+        return Err(VizError::Empty { what: "panels" });
+    }
+    let cols = columns.min(panels.len());
+    let rows = panels.len().div_ceil(cols);
+    let (w, h) = (panel_w as usize * cols, panel_h as usize * rows);
+    let mut rgb = vec![255u8; w * h * 3];
+    for (k, img) in panels.iter().enumerate() {
+        let (mut canvas, _) = render(img, panel_w, panel_h)?;
+        canvas.draw_texts();
+        let (x0, y0) = ((k % cols) * panel_w as usize, (k / cols) * panel_h as usize);
+        for y in 0..panel_h as usize {
+            let src = &canvas.rgb[y * panel_w as usize * 3..(y + 1) * panel_w as usize * 3];
+            let start = ((y0 + y) * w + x0) * 3;
+            rgb[start..start + src.len()].copy_from_slice(src);
+        }
+    }
+    crate::encode::rgb_to_png(&rgb, w as u32, h as u32)
+}
+
 /// Colour-map positions in `[0, 1]` for every cell, plus the value range the
 /// colour bar shows (`bottom`, `top`) and the colour bar's label.
 struct Normalised {
@@ -273,6 +305,32 @@ mod tests {
             title: "test",
             scale: ColourScale::Linear,
         }
+    }
+
+    #[test]
+    fn a_grid_holds_each_panel_as_drawn_alone_and_blank_slots_white() {
+        let (cc, rc) = ([0.0, 1.0, 2.0], [-1.0, 1.0]);
+        let a = [0.0, 1.0, 2.0, 3.0, 4.0, 5.0];
+        let b = [5.0, 4.0, 3.0, 2.0, 1.0, 0.0];
+        let panels = [image(&a, 2, 3, &cc, &rc), image(&b, 2, 3, &cc, &rc), image(&a, 2, 3, &cc, &rc)];
+        let (pw, ph) = (320, 240);
+        let grid = heatmap_grid_png(&panels, 2, pw, ph).unwrap();
+        let (w, h, rgb) = decode_png(&grid);
+        assert_eq!((w, h), (2 * pw, 2 * ph));
+        for (k, img) in panels.iter().enumerate() {
+            let (_, _, alone) = decode_png(&heatmap_png(img, pw, ph).unwrap());
+            let (x0, y0) = ((k % 2) as u32 * pw, (k / 2) as u32 * ph);
+            for (x, y) in [(pw / 2, ph / 2), (10, 10), (pw - 5, ph - 5), (pw / 3, 2 * ph / 3)] {
+                let at = |v: u32| v as i32;
+                assert_eq!(
+                    pixel(&rgb, w, at(x0 + x), at(y0 + y)),
+                    pixel(&alone, pw, at(x), at(y)),
+                    "panel {k} at ({x}, {y})"
+                );
+            }
+        }
+        assert_eq!(pixel(&rgb, w, (pw + pw / 2) as i32, (ph + ph / 2) as i32), (255, 255, 255));
+        assert!(heatmap_grid_png(&[], 2, pw, ph).is_err());
     }
 
     #[test]

@@ -26,7 +26,7 @@ mod text;
 mod ticks;
 mod topdown;
 
-pub use heatmap::{ColourScale, HeatmapImage, heatmap_png};
+pub use heatmap::{ColourScale, HeatmapImage, heatmap_grid_png, heatmap_png};
 pub use line::{Series, line_plot_png};
 pub use topdown::{Scatter, Segment, Segments, top_down_png};
 

@@ -23,6 +23,26 @@ pub enum BenchCommand {
     /// The whole chain per frame, one thread: IF capture → heatmap → descriptor → match, and
     /// the UART decoder's throughput.
     Pipeline(PipelineBenchArgs),
+    /// Turntable stitching per frame, one thread, on simulated turntable frames, next to the
+    /// encoder's time per frame and per panorama.
+    Stitch(StitchBenchArgs),
+}
+
+/// Arguments of `mmplace bench stitch`.
+#[derive(Debug, Args)]
+pub struct StitchBenchArgs {
+    /// Encoder (ONNX) [default: the shipped model].
+    #[arg(long)]
+    model: Option<PathBuf>,
+    /// Simulated turntable frames (the mini benchmark's parking sequence, seed 7).
+    #[arg(long, default_value_t = 120)]
+    frames: usize,
+    /// Timed runs over all the frames; the median, minimum and maximum are reported.
+    #[arg(long, default_value_t = 7)]
+    runs: usize,
+    /// One JSON object on stdout instead of text.
+    #[arg(long)]
+    json: bool,
 }
 
 /// Arguments of `mmplace bench pipeline`.
@@ -79,6 +99,7 @@ pub fn run(command: BenchCommand) -> Result<()> {
     match command {
         BenchCommand::Encoder(args) => run_encoder(args),
         BenchCommand::Pipeline(args) => run_pipeline(args),
+        BenchCommand::Stitch(args) => run_stitch(args),
     }
 }
 
@@ -246,6 +267,108 @@ fn run_encoder(args: EncoderBenchArgs) -> Result<()> {
             println!(
                 "tract {name} ({}×{} → {}): median {median:.3} ms (min {min:.3}, max {max:.3}) over {} runs",
                 c.angle_bins, c.range_bins, c.descriptor_dim, args.runs
+            );
+        }
+    }
+    Ok(())
+}
+
+fn run_stitch(args: StitchBenchArgs) -> Result<()> {
+    use mmplace::{HeatmapPlan, StitchOptions, Stitcher, panorama_encoder, panorama_input};
+    use mmplace_sim::dataset::{Role, plan};
+    use mmplace_sim::{FrontEndSpec, Sequence, TurntableUse};
+    anyhow::ensure!(args.runs > 0 && args.frames >= 2, "--runs must be at least 1 and --frames at least 2");
+    // Real-looking turntable frames: the simulator's radar on its sweeping turntable.
+    let plan = plan("mini", 7)?;
+    let sp = plan
+        .sequences
+        .iter()
+        .find(|s| s.role == Role::Test && s.spec.turntable == TurntableUse::On)
+        .ok_or_else(|| anyhow::anyhow!("the mini plan has no turntable sequence"))?;
+    let seq = Sequence::new(&sp.spec, &plan.radar, FrontEndSpec::default(), plan.device_seed)?;
+    let mut heatmap_plan = HeatmapPlan::new(&plan.radar, &plan.heatmap)?;
+    let mut raw = mmplace::RawFrame::zeroed(seq.radar().layout());
+    let n = args.frames.min(seq.frame_count());
+    let mut heatmaps = Vec::with_capacity(n);
+    for k in 0..n {
+        seq.simulate_frame(k, &mut raw);
+        let mut h = heatmap_plan.new_heatmap();
+        heatmap_plan.compute(&raw, &mut h)?;
+        heatmaps.push(h);
+    }
+    let options = StitchOptions::default();
+    let mut panoramas = 0u64;
+    let mut runs = Vec::with_capacity(args.runs);
+    let mut last = None;
+    for _ in 0..args.runs {
+        let mut st = Stitcher::new(options.clone(), None)?;
+        let start = Instant::now();
+        for h in &heatmaps {
+            if let Some(p) = std::hint::black_box(st.push(h, None)?) {
+                last = Some(p.panorama);
+            }
+        }
+        runs.push(start.elapsed().as_secs_f64() * 1e3 / n as f64);
+        panoramas = st.counters().panoramas;
+    }
+    let (median, min, max) = spread(runs);
+    // The encoder, per frame and per panorama, on the same thread.
+    let (encoder, label) = load_encoder(args.model.as_deref())?;
+    let c = encoder.contract();
+    let frame_input = mmplace_model::prepare_input(&heatmaps[0], c.angle_bins, c.range_bins)?;
+    let time = |f: &dyn Fn() -> Result<()>| -> Result<f64> {
+        let mut t = Vec::new();
+        for _ in 0..args.runs {
+            let start = Instant::now();
+            for _ in 0..10 {
+                f()?;
+            }
+            t.push(start.elapsed().as_secs_f64() * 1e3 / 10.0);
+        }
+        Ok(spread(t).0)
+    };
+    let encoder_ms = time(&|| {
+        std::hint::black_box(encoder.embed(&frame_input)?);
+        Ok(())
+    })?;
+    let model = crate::pipeline::model_bytes(args.model.as_deref())?;
+    let wide = panorama_encoder(&model, &options)?;
+    let panorama_ms = match &last {
+        Some(p) => {
+            let x = panorama_input(p)?;
+            Some(time(&|| {
+                std::hint::black_box(wide.embed(&x)?);
+                Ok(())
+            })?)
+        }
+        None => None,
+    };
+    let frames_per_panorama = if panoramas > 0 { n as f64 / panoramas as f64 } else { f64::NAN };
+    if args.json {
+        let line = serde_json::json!({
+            "frames": n, "panoramas": panoramas, "stitch_ms_per_frame": { "median": median, "min": min, "max": max },
+            "encoder": label, "encoder_ms_per_frame": encoder_ms, "panorama_encoder_ms": panorama_ms,
+            "stitch_share_of_encoder": median / encoder_ms, "runs": args.runs,
+        });
+        println!("{line}");
+    } else {
+        println!(
+            "stitching (RP-HC, max blend): median {median:.3} ms per frame (min {min:.3}, max {max:.3}) over {} runs of {n} frames, {panoramas} panoramas",
+            args.runs
+        );
+        println!(
+            "encoder {label}: {encoder_ms:.3} ms per frame ({}×{}); stitching is {:.1} % of it",
+            c.angle_bins,
+            c.range_bins,
+            100.0 * median / encoder_ms
+        );
+        if let Some(p) = panorama_ms {
+            println!(
+                "panorama encoder ({}×{} → {}): {p:.3} ms per panorama, {:.3} ms per frame at {frames_per_panorama:.1} frames per panorama",
+                options.panorama_rows,
+                options.range_bins,
+                wide.contract().descriptor_dim,
+                p / frames_per_panorama
             );
         }
     }

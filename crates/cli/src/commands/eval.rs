@@ -15,6 +15,7 @@ use mmplace_viz::{Scatter, Segments, Series, line_plot_png, top_down_png};
 use rayon::prelude::*;
 use serde::Serialize;
 
+use crate::commands::stitched::{BlendArg, PanoramaDescriber, StitchArg, evaluate_stitched, has_turntable};
 use crate::output::{write_bytes, write_npy_f32};
 use crate::pipeline::{Source, bar, embed_all, input_size, load_encoder, model_inputs};
 
@@ -151,6 +152,13 @@ pub struct EvalArgs {
     /// Also write each sequence's descriptors and positions as .npy (for peer comparisons).
     #[arg(long)]
     pub save_descriptors: bool,
+    /// Turntable stitching to compare, comma-separated (e.g. none,fixed,relative): evaluates
+    /// the turntable sequences only, each way, as the paper's `table_compare_hc`.
+    #[arg(long, value_enum, value_delimiter = ',')]
+    pub stitch: Vec<StitchArg>,
+    /// How overlapping frames are combined in a panorama.
+    #[arg(long, value_enum, default_value_t = BlendArg::Max)]
+    pub blend: BlendArg,
 }
 
 /// How to evaluate: what `mmplace eval` and `mmplace demo` share.
@@ -318,6 +326,9 @@ pub fn run(args: EvalArgs) -> Result<()> {
         out: args.out.clone(),
         save_descriptors: args.save_descriptors,
     };
+    if !args.stitch.is_empty() {
+        return run_stitched(&args, &method, &label, &sequences, &settings);
+    }
     let mut results = Vec::new();
     for n in sequences {
         let seq = open_sequence(&args.dataset, n)?;
@@ -350,5 +361,63 @@ pub fn run(args: EvalArgs) -> Result<()> {
     let doc = serde_json::json!({ "dataset": args.dataset, "method": args.method, "model": label, "index": args.index, "source": format!("{:?}", args.source), "sequences": results });
     write_bytes(&args.out.join("eval.json"), serde_json::to_string_pretty(&doc)?.as_bytes())?;
     eprintln!("wrote {}/eval.md, eval.json and the PR/trajectory pictures", args.out.display());
+    Ok(())
+}
+
+/// `mmplace eval --stitch …`: the turntable sequences, each way of matching.
+fn run_stitched(
+    args: &EvalArgs,
+    method: &Describer,
+    label: &str,
+    sequences: &[usize],
+    settings: &EvalSettings,
+) -> Result<()> {
+    let options = mmplace::StitchOptions { blend: args.blend.into(), ..mmplace::StitchOptions::default() };
+    let panorama = if args.stitch.iter().any(|&a| a != StitchArg::None) {
+        Some(PanoramaDescriber::load(args.method, args.model.as_deref(), &options)?)
+    } else {
+        None
+    };
+    let mut results = Vec::new();
+    for &n in sequences {
+        let seq = open_sequence(&args.dataset, n)?;
+        if !has_turntable(&seq) {
+            eprintln!("{}: no turntable frames, skipped (--stitch evaluates the turntable sequences)", seq.name);
+            continue;
+        }
+        let r = evaluate_stitched(&seq, Some(method), panorama.as_ref(), &args.stitch, &options, settings)?;
+        for a in &r.arms {
+            if let Some(all) = &a.subsets.all {
+                eprintln!(
+                    "{}: {:?}: recall@1 {:.3} over {} queries against {} map entries{}",
+                    r.name,
+                    a.stitch,
+                    all.recall[0].1,
+                    a.queries,
+                    a.map_entries,
+                    a.offset_error.as_ref().map_or(String::new(), |e| format!(
+                        "; rotation error {:.2}° mean, {:.2}° p95",
+                        e.mean_abs_deg, e.p95_abs_deg
+                    ))
+                );
+            }
+        }
+        results.push(r);
+    }
+    if results.is_empty() {
+        bail!("none of the chosen sequences of {} has turntable frames", args.dataset.display());
+    }
+    let title = format!(
+        "{} with {label}, turntable stitching ({:?} blend, {:?} index)",
+        args.dataset.display(),
+        args.blend,
+        args.index
+    );
+    let md = crate::commands::stitched::markdown(&results, &title);
+    println!("{md}");
+    write_bytes(&args.out.join("stitch.md"), md.as_bytes())?;
+    let doc = serde_json::json!({ "dataset": args.dataset, "method": args.method, "model": label, "blend": args.blend, "index": args.index, "options": options, "sequences": results });
+    write_bytes(&args.out.join("stitch.json"), serde_json::to_string_pretty(&doc)?.as_bytes())?;
+    eprintln!("wrote {}/stitch.md, stitch.json and the *_stitch.png pictures", args.out.display());
     Ok(())
 }

@@ -6,6 +6,7 @@ pub mod map;
 pub mod preview;
 pub mod radar_config;
 pub mod simulate;
+pub mod stitched;
 pub mod stream;
 #[cfg(feature = "train")]
 pub mod train;
