@@ -45,6 +45,18 @@ export interface Frame {
 }
 
 export interface TurntableSample { time_s: number; angle_deg: number }
+export interface StitchOptions { method?: 'relative' | 'fixed'; blend?: 'max' | 'mean'; fixedStepDeg?: number }
+/** A rotation cycle's frames stitched into one heatmap over 360° (rows uniform in azimuth,
+ * row 0 at +180°, counter-clockwise from the vehicle's forward direction). */
+export interface Panorama {
+  rows: number; rangeBins: number; values: Float32Array; rowAzimuthsDeg: number[];
+  method: 'relative' | 'fixed'; blend: 'max' | 'mean'; direction: 1 | -1;
+  frames: number; spanDeg: number; firstFrame: number; middleFrame: number;
+  azimuthsDeg: number[]; rangeShifts: number[]; steps: unknown[];
+  /** With an encoder: the panorama's descriptor; else null. */
+  descriptor: Float32Array | null;
+}
+export interface StitchResult { done: Panorama | null; partial: Panorama | null; cycleFrames: number; counters: Record<string, number> }
 export interface UartFrameInfo {
   header: {
     version: number; total_len: number; platform: number; frame_number: number;
@@ -78,6 +90,9 @@ export class MmplaceClient {
   query(map: MapHandle, encoder: EncoderHandle, descriptor: Float32Array, k?: number, prior?: Prior): Promise<PlaceMatch[]>;
   createUartDecoder(): Promise<Handle>;
   createTurntableDecoder(joining?: boolean): Promise<Handle>;
+  createStitcher(options?: StitchOptions, opts?: { describe?: boolean }): Promise<Handle>;
+  stitch(stitcher: Handle, frame: Frame, turntableDeg?: number, opts?: { partial?: boolean }): Promise<StitchResult>;
+  finishStitch(stitcher: Handle): Promise<Panorama | null>;
   pushStream(decoder: Handle, bytes: Uint8Array): Promise<UartFrameInfo[] | TurntableSample[]>;
   finishStream(decoder: Handle): Promise<UartFrameInfo[] | TurntableSample[]>;
   mapPlaces(map: MapHandle): Promise<Place[]>;

@@ -147,6 +147,16 @@ export class MmplaceClient {
   query(map, encoder, descriptor, k = 5, prior) {
     return this.call('query', { map: map.handle, encoder: encoder.handle, descriptor, k, prior });
   }
+  /** A turntable stitcher (`options`: `{ method, blend, fixedStepDeg }`); `describe` gives each
+   * panorama a descriptor from the shipped encoder run over the panorama. */
+  createStitcher(options, { describe = true } = {}) { return this.call('createStitcher', { options, describe }); }
+  /** Push a pipeline frame (`{ heatmap, angleBins, rangeBins }`) and the turntable's angle (or
+   * undefined): `{ done, partial, cycleFrames, counters }`, `done` the panorama a completed cycle
+   * gives, `partial` the cycle so far (with `partial: true`). */
+  stitch(stitcher, frame, turntableDeg, { partial = false } = {}) {
+    return this.call('stitch', { handle: stitcher.handle, heatmap: frame.heatmap, angleBins: frame.angleBins, rangeBins: frame.rangeBins, turntableDeg, partial });
+  }
+  finishStitch(stitcher) { return this.call('finishStitch', { handle: stitcher.handle }); }
   createUartDecoder() { return this.call('createUartDecoder'); }
   createTurntableDecoder(joining = false) { return this.call('createTurntableDecoder', { joining }); }
   pushStream(decoder, bytes) { return this.call('pushStream', { handle: decoder.handle, bytes }); }

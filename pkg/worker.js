@@ -66,6 +66,15 @@ const ops = {
       matcher.free();
     }
   },
+  createStitcher({ options, describe }) {
+    return { handle: keep(describe ? mm.Stitcher.withShippedEncoder(options) : new mm.Stitcher(options)) };
+  },
+  stitch({ handle, heatmap, angleBins, rangeBins, turntableDeg, partial }) {
+    const st = get(handle);
+    const done = st.push(heatmap, angleBins, rangeBins, turntableDeg ?? undefined) ?? null;
+    return { done, partial: partial && !done ? st.partial() ?? null : null, cycleFrames: st.cycleFrames, counters: st.counters() };
+  },
+  finishStitch({ handle }) { return get(handle).finish() ?? null; },
   createUartDecoder() { return { handle: keep(new mm.UartDecoder()) }; },
   createTurntableDecoder({ joining }) { return { handle: keep(new mm.TurntableDecoder(!!joining)) }; },
   pushStream({ handle, bytes }) { return get(handle).push(bytes); },

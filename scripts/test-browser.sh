@@ -24,4 +24,4 @@ bash scripts/build-wasm.sh --out "$pkg" --test-hooks
 node tests/browser/run.mjs --pkg "$pkg" --cli "$cli"
 site="$CARGO_TARGET_DIR/site-test"
 bash scripts/build-site.sh --out "$site" --pkg "$pkg"
-node tests/browser/page.mjs --site "$site" --shots "$CARGO_TARGET_DIR/screenshots"
+node tests/browser/page.mjs --site "$site" --cli "$cli" --shots "$CARGO_TARGET_DIR/screenshots"

@@ -55,6 +55,9 @@ step "end to end: the demo on the mini benchmark with the shipped model"
 # Next to it, the yardstick that learns nothing, on the same sequences.
 python3 -c 'import json, sys; d = json.load(open(sys.argv[1])); assert [s["name"] for s in d["pooled_log"]] == [s["name"] for s in d["sequences"]] and len(d["sequences"]) == 9, d.keys()' \
   "$CARGO_TARGET_DIR/demo-ci/demo.json"
+# And its turntable sequences stitched: every one has RP-HC panoramas as queries.
+python3 -c 'import json, sys; st = json.load(open(sys.argv[1]))["stitched"]; assert [s["name"] for s in st] == ["sequence6", "sequence7", "sequence8", "sequence9"], st; assert all(a["queries"] > 0 for s in st for a in s["arms"]), st' \
+  "$CARGO_TARGET_DIR/demo-ci/demo.json"
 
 echo
 echo "all checks passed in $((SECONDS - start)) s"

@@ -10,6 +10,7 @@ const state = {
   client: null, encoder: null, config: null, cfgText: null, configName: null, map: null, places: [],
   latest: null, sector: null, sectorAxes: null, query: [], current: null,
   live: null, turntable: null, namedPlaces: [], baseMap: null, busy: false,
+  stitcher: null, stitchQueue: Promise.resolve(), panoramas: [], turntableAngle: undefined,
   stats: { frames: 0, workerMs: 0, started: 0, firstMatchMs: null },
 };
 /** Exposed for the page's end-to-end test and for curious users (read-only use). */
@@ -182,6 +183,39 @@ function draw() {
   redrawTrajectory(f.matches?.[0] ?? null);
 }
 
+// ------------------------------------------------------------------------------------------
+// Turntable stitching: every shown frame goes to one stitcher (in order), the panorama is
+// drawn as it grows, and each completed cycle's panorama is kept with its descriptor.
+
+function stitchFrame(frame) {
+  if (!$('stitch').checked || !frame.heatmap) return Promise.resolve();
+  const next = state.stitchQueue.then(async () => {
+    state.stitcher ??= await state.client.createStitcher({}, { describe: true });
+    const r = await state.client.stitch(state.stitcher, frame, state.turntableAngle, { partial: true });
+    const p = r.done ?? r.partial;
+    if (p) {
+      $('panorama-figure').hidden = false;
+      drawHeatmap($('panorama'), p.values, p.rows, p.rangeBins);
+    }
+    if (r.done) {
+      state.panoramas.push({ frames: r.done.frames, spanDeg: r.done.spanDeg, middleFrame: r.done.middleFrame, descriptorDim: r.done.descriptor?.length ?? 0 });
+      $('panorama-caption').textContent = `panorama ${state.panoramas.length}: frames ${r.done.firstFrame}–${r.done.firstFrame + r.done.frames - 1}, ${r.done.frames} frames over ${r.done.spanDeg.toFixed(0)}° (RP-HC), ${r.done.descriptor?.length ?? 0}-d descriptor`;
+      log(`turntable cycle stitched: ${r.done.frames} frames over ${r.done.spanDeg.toFixed(0)}°`, 'ok');
+    } else if (r.partial) {
+      $('panorama-caption').textContent = `cycle under way: ${r.cycleFrames} frames so far`;
+    }
+  });
+  // A refused frame (wrong size for stitching, say) is logged; the queue goes on.
+  state.stitchQueue = next.catch((e) => fail(e));
+  return state.stitchQueue;
+}
+
+async function resetStitcher() {
+  await state.stitchQueue;
+  if (state.stitcher) await state.client.free(state.stitcher).catch(() => {});
+  state.stitcher = null;
+}
+
 function redrawTrajectory(match = null) {
   const places = state.places.map((p) => ({ ...p, label: state.namedPlaces.some((n) => n.place.sequence === p.sequence) ? p.sequence : null }));
   drawTrajectory($('trajectory'), { places, query: state.query, match, current: state.current });
@@ -226,13 +260,15 @@ async function queryCapture(file, posesInput) {
   const results = [];
   await runCapture(file, {
     map: state.map,
-    onFrame: (f) => {
+    onFrame: async (f) => {
       f.pose = poses?.get(f.index) ?? null;
       if (f.pose) state.query.push(f.pose);
       results.push({ index: f.index, matches: f.matches });
       show(f);
+      await stitchFrame(f);
     },
   });
+  await resetStitcher();
   state.lastQuery = results;
   log(`${file.name}: ${results.length} frames matched; best: ${results.map((r) => r.matches[0] ? `${r.matches[0].sequence}#${r.matches[0].frame}` : '–').join(' ')}`, 'ok');
   return results;
@@ -284,6 +320,7 @@ async function streamRadar() {
     for (const f of frames) {
       live.lastFrame = f;
       show(f);
+      await stitchFrame(f);
     }
     showCounters(await state.client.counters(pipeline));
   });
@@ -305,7 +342,10 @@ async function connectTurntable() {
   table.pump = serial.pump(port, async (bytes) => {
     const samples = await state.client.pushStream(decoder, bytes);
     const last = samples.at(-1);
-    if (last) $('turntable').textContent = `turntable: ${last.angle_deg.toFixed(1)}° at ${last.time_s.toFixed(2)} s`;
+    if (last) {
+      $('turntable').textContent = `turntable: ${last.angle_deg.toFixed(1)}° at ${last.time_s.toFixed(2)} s`;
+      state.turntableAngle = last.angle_deg;
+    }
   });
   table.pump.done.catch((e) => fail(e));
   state.turntable = table;
@@ -334,6 +374,8 @@ async function disconnect() {
     await state.client.free(live.pipeline).catch(() => {});
   }
   if (turntable) await state.client.free(turntable.decoder).catch(() => {});
+  state.turntableAngle = undefined;
+  await resetStitcher();
   $('disconnect').disabled = true;
   $('save-place').disabled = true;
   log('disconnected');

@@ -7,10 +7,12 @@
 //   format's description) in random-size chunks with garbage between frames: live frames,
 //   matches, a place saved by name and found again, the decoder's counters;
 // - a browser without Web Serial gets a clear message and file input still works;
+// - turntable: a simulated sweeping capture (made by the CLI) stitched into panoramas, drawn;
 // - the main thread has no long task over 50 ms while captures are matched.
 // Screenshots go to --shots DIR. Prints the cold start (page load → first match) as a figure.
 // Run: node tests/browser/page.mjs --site DIR [--shots DIR]
 import assert from 'node:assert/strict';
+import { execFileSync } from 'node:child_process';
 import fs from 'node:fs';
 import os from 'node:os';
 import path from 'node:path';
@@ -18,8 +20,8 @@ import { parseArgs } from 'node:util';
 import { fakeSerial } from './fake-serial.mjs';
 import { launchChromium, root, serve, testRunner } from './harness.mjs';
 
-const { values: args } = parseArgs({ options: { site: { type: 'string' }, shots: { type: 'string' } } });
-assert.ok(args.site, 'usage: node tests/browser/page.mjs --site DIR [--shots DIR]');
+const { values: args } = parseArgs({ options: { site: { type: 'string' }, shots: { type: 'string' }, cli: { type: 'string' } } });
+assert.ok(args.site && args.cli, 'usage: node tests/browser/page.mjs --site DIR --cli PATH/TO/mmplace [--shots DIR]');
 const shots = path.resolve(args.shots ?? fs.mkdtempSync(path.join(os.tmpdir(), 'mmplace-shots-')));
 fs.mkdirSync(shots, { recursive: true });
 const work = fs.mkdtempSync(path.join(os.tmpdir(), 'mmplace-page-'));
@@ -226,6 +228,35 @@ await test('Web Serial: the turntable port shows its angle; the map downloads as
   await page.setInputFiles('#map-file', { name: 'again.map', mimeType: 'application/octet-stream', buffer: saved });
   await page.waitForFunction(() => /map: 4 places/.test(document.getElementById('map-info').textContent));
   assert.equal(await download.suggestedFilename(), 'mmplace.map');
+});
+
+await test('turntable: a sweeping capture stitches into panoramas, drawn as they grow', async () => {
+  const tt = path.join(work, 'tt');
+  execFileSync(args.cli, ['simulate', '--world', 'parking', '--turntable', '--route-length', '8', '--passes', 'map', '--out', tt]);
+  const frames = fs.statSync(path.join(tt, 'adc_data.bin')).size / 65536;
+  await page.setInputFiles('#cfg-file', path.join(tt, 'radar.cfg'));
+  await page.setInputFiles('#capture-file', path.join(tt, 'adc_data.bin'));
+  await page.setInputFiles('#poses-file', path.join(tt, 'radar_odometry.txt'));
+  await page.click('#build-map');
+  await waitLog(page, new RegExp(`map built from adc_data\\.bin: ${frames} places`));
+  await page.check('#stitch');
+  await page.setInputFiles('#query-file', path.join(tt, 'adc_data.bin'));
+  await page.setInputFiles('#query-poses', path.join(tt, 'radar_odometry.txt'));
+  await page.click('#query-run');
+  await waitLog(page, new RegExp(`adc_data\\.bin: ${frames} frames matched`));
+  const pans = await page.evaluate(() => window.mmplace.panoramas);
+  // A ±90° sweep takes about 1.75 s (17 frames at 10 Hz) with the dwell at each end.
+  assert.ok(pans.length >= Math.floor(frames / 20) - 1 && pans.length >= 2, JSON.stringify(pans));
+  for (const p of pans) {
+    assert.ok(p.frames >= 12 && Math.abs(p.spanDeg - 180) < 20, JSON.stringify(p));
+    assert.equal(p.descriptorDim, 6144, 'the shipped encoder over the 96 panorama rows');
+  }
+  assert.equal(await page.isHidden('#panorama-figure'), false);
+  assert.match(await page.textContent('#panorama-caption'), new RegExp(`panorama ${pans.length}: .* over \\d+° \\(RP-HC\\), 6144-d`));
+  const size = await page.evaluate(() => [document.getElementById('panorama').width, document.getElementById('panorama').height]);
+  assert.deepEqual(size, [512, 96]);
+  await page.screenshot({ path: path.join(shots, 'panorama.png'), fullPage: true });
+  await page.uncheck('#stitch');
 });
 
 await test('without Web Serial the page says so, and files still work', async () => {

@@ -119,7 +119,9 @@ impl Default for StitchOptions {
     fn default() -> Self {
         StitchOptions {
             method: StitchMethod::Relative,
-            blend: Blend::Max,
+            // Measured on the benchmark's turntable sequences: mean blending gives 4 points more
+            // recall@1 than max (docs/stitching.md).
+            blend: Blend::Mean,
             frame_half_fov_deg: 60.0,
             estimate_half_fov_deg: 45.0,
             grid_step_deg: 1.0,

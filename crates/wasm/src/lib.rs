@@ -639,6 +639,166 @@ impl TurntableDecoder {
     }
 }
 
+// ---------------------------------------------------------------------------------------------
+// Turntable stitching
+
+/// `{ method?: "relative" | "fixed", blend?: "max" | "mean", fixedStepDeg?: number }`
+#[derive(Deserialize, Default)]
+#[serde(rename_all = "camelCase", deny_unknown_fields, default)]
+struct StitchOptionsJs {
+    method: Option<mmplace::StitchMethod>,
+    blend: Option<mmplace::Blend>,
+    fixed_step_deg: Option<f64>,
+}
+
+impl StitchOptionsJs {
+    fn options(self) -> mmplace::StitchOptions {
+        let d = mmplace::StitchOptions::default();
+        mmplace::StitchOptions {
+            method: self.method.unwrap_or(d.method),
+            blend: self.blend.unwrap_or(d.blend),
+            fixed_step_deg: self.fixed_step_deg.unwrap_or(d.fixed_step_deg),
+            ..d
+        }
+    }
+}
+
+/// Turntable stitching: push each frame's heatmap (a pipeline frame's `heatmap`, `angleBins`,
+/// `rangeBins`) with the turntable's angle when a turntable stream is connected; a panorama
+/// comes out when a rotation cycle completes, with its descriptor when the stitcher has an
+/// encoder (the model's weights run over the panorama's rows).
+#[wasm_bindgen]
+pub struct Stitcher {
+    inner: mmplace::Stitcher,
+}
+
+#[wasm_bindgen]
+impl Stitcher {
+    /// A stitcher without an encoder (panoramas only). Throws `kind: "options"` or `"stitch"`
+    /// for options that cannot work.
+    #[wasm_bindgen(constructor)]
+    pub fn new(options: JsValue) -> JsResult<Stitcher> {
+        let options = from_js::<StitchOptionsJs>(options, "stitch options")?.options();
+        let inner = mmplace::Stitcher::new(options, None).map_err(|e| convert::error(&e))?;
+        Ok(Stitcher { inner })
+    }
+
+    /// A stitcher whose panoramas are described by the shipped encoder.
+    #[wasm_bindgen(js_name = withShippedEncoder)]
+    pub fn with_shipped_encoder(options: JsValue) -> JsResult<Stitcher> {
+        Self::with_model(options, mmplace::DEFAULT_MODEL_ONNX)
+    }
+
+    /// A stitcher whose panoramas are described by the encoder in ONNX `bytes`.
+    #[wasm_bindgen(js_name = withModel)]
+    pub fn with_model(options: JsValue, bytes: &[u8]) -> JsResult<Stitcher> {
+        let options = from_js::<StitchOptionsJs>(options, "stitch options")?.options();
+        let encoder = mmplace::panorama_encoder(bytes, &options).map_err(|e| convert::error(&e))?;
+        let inner = mmplace::Stitcher::new(options, Some(encoder)).map_err(|e| convert::error(&e))?;
+        Ok(Stitcher { inner })
+    }
+
+    /// Descriptor length of the panoramas (0 without an encoder).
+    #[wasm_bindgen(getter, js_name = descriptorDim)]
+    pub fn descriptor_dim(&self) -> usize {
+        self.inner.descriptor_dim()
+    }
+
+    /// Frames in the cycle under way.
+    #[wasm_bindgen(getter, js_name = cycleFrames)]
+    pub fn cycle_frames(&self) -> usize {
+        self.inner.cycle_frames()
+    }
+
+    /// Push one frame's heatmap (`angleBins × rangeBins` values, row-major) and the turntable's
+    /// angle in degrees (or `undefined`). Returns the completed panorama, or `undefined`.
+    /// A refused frame (`kind: "stitch"`: wrong size, NaN) changes nothing.
+    pub fn push(
+        &mut self,
+        heatmap: &[f32],
+        angle_bins: usize,
+        range_bins: usize,
+        turntable_deg: Option<f64>,
+    ) -> JsResult<JsValue> {
+        if angle_bins.checked_mul(range_bins) != Some(heatmap.len()) {
+            return Err(js_error(
+                "stitch",
+                &format!("{} values for a {angle_bins}×{range_bins} heatmap", heatmap.len()),
+            ));
+        }
+        let h = mmplace::Heatmap { angle_bins, range_bins, values: heatmap.to_vec() };
+        match self.inner.push(&h, turntable_deg).map_err(|e| convert::error(&e))? {
+            Some(place) => panorama_to_js(&place.panorama, place.descriptor.as_deref()),
+            None => Ok(JsValue::UNDEFINED),
+        }
+    }
+
+    /// The end of the input: the cycle under way as a panorama if it spans enough, or
+    /// `undefined`.
+    pub fn finish(&mut self) -> JsResult<JsValue> {
+        match self.inner.finish().map_err(|e| convert::error(&e))? {
+            Some(place) => panorama_to_js(&place.panorama, place.descriptor.as_deref()),
+            None => Ok(JsValue::UNDEFINED),
+        }
+    }
+
+    /// The cycle under way stitched so far (no descriptor), or `undefined`: for showing the
+    /// panorama as it grows.
+    pub fn partial(&self) -> JsResult<JsValue> {
+        match self.inner.partial() {
+            Some(p) => panorama_to_js(&p, None),
+            None => Ok(JsValue::UNDEFINED),
+        }
+    }
+
+    /// What the stitcher did (frames, estimates, fallbacks, panoramas, short cycles).
+    pub fn counters(&self) -> JsResult<JsValue> {
+        to_js(self.inner.counters())
+    }
+}
+
+/// `{ rows, rangeBins, values, rowAzimuthsDeg, method, blend, direction, frames, spanDeg,
+/// firstFrame, middleFrame, azimuthsDeg, rangeShifts, steps, descriptor }`.
+fn panorama_to_js(p: &mmplace::Panorama, descriptor: Option<&[f32]>) -> JsResult<JsValue> {
+    #[derive(serde::Serialize)]
+    #[serde(rename_all = "camelCase")]
+    struct Meta<'a> {
+        rows: usize,
+        range_bins: usize,
+        row_azimuths_deg: Vec<f64>,
+        method: mmplace::StitchMethod,
+        blend: mmplace::Blend,
+        direction: i8,
+        frames: usize,
+        span_deg: f64,
+        first_frame: u64,
+        middle_frame: u64,
+        azimuths_deg: &'a [f64],
+        range_shifts: &'a [f64],
+        steps: &'a [mmplace::CycleStep],
+    }
+    let meta = Meta {
+        rows: p.rows,
+        range_bins: p.range_bins,
+        row_azimuths_deg: (0..p.rows).map(|r| mmplace::Panorama::row_azimuth_deg(p.rows, r)).collect(),
+        method: p.method,
+        blend: p.blend,
+        direction: p.direction,
+        frames: p.frames(),
+        span_deg: p.span_deg(),
+        first_frame: p.first_frame(),
+        middle_frame: p.middle_frame(),
+        azimuths_deg: &p.azimuths_deg,
+        range_shifts: &p.range_shifts,
+        steps: &p.steps,
+    };
+    let o = to_js(&meta)?;
+    let set = |k: &str, v: &JsValue| Reflect::set(&o, &JsValue::from_str(k), v).map(|_| ());
+    set("values", &Float32Array::from(p.values.as_slice()).into())?;
+    set("descriptor", &descriptor.map_or(JsValue::NULL, |d| Float32Array::from(d).into()))?;
+    Ok(o)
+}
+
 /// Test-only: panics, so the Worker client's recovery can be tested. Not in published builds.
 #[cfg(feature = "test-hooks")]
 #[wasm_bindgen(js_name = __panicForTests)]

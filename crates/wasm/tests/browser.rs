@@ -10,7 +10,9 @@ mod common;
 
 use common::*;
 use js_sys::{Array, Float32Array, Reflect};
-use mmplace_wasm::{Encoder, MapBuilder, MapIndex, Matcher, Pipeline, RadarConfig, TurntableDecoder, UartDecoder};
+use mmplace_wasm::{
+    Encoder, MapBuilder, MapIndex, Matcher, Pipeline, RadarConfig, Stitcher, TurntableDecoder, UartDecoder,
+};
 use wasm_bindgen::{JsCast, JsValue};
 use wasm_bindgen_test::{wasm_bindgen_test, wasm_bindgen_test_configure};
 
@@ -183,6 +185,45 @@ fn turntable_lines_across_pushes() {
     assert_eq!(a.length() + b.length(), 3);
     assert_eq!(num(&b.get(0), "angle_deg"), 7.2);
     assert_eq!(num(&t.counters().expect("counters"), "noise_lines"), 1.0);
+}
+
+#[wasm_bindgen_test]
+fn a_turntable_sweep_stitches_into_the_native_panorama() {
+    let g = golden();
+    let mut st = Stitcher::with_shipped_encoder(JsValue::UNDEFINED).expect("stitcher");
+    assert_eq!(st.descriptor_dim(), g.panorama_descriptor.len());
+    let mut panoramas = Vec::new();
+    let sweep = turntable_sweep();
+    for (k, (h, _)) in sweep.iter().enumerate() {
+        let p = st.push(h, 64, 768, None).expect("push");
+        if !p.is_undefined() {
+            panoramas.push(p);
+        }
+        if k == 6 {
+            // The cycle under way, for a display that shows it growing.
+            let partial = st.partial().expect("partial");
+            assert_eq!(num(&partial, "frames") as usize, 7);
+            assert_eq!(floats(&get(&partial, "values")).len(), 96 * 512);
+            assert!(get(&partial, "descriptor").is_null());
+        }
+    }
+    assert_eq!(panoramas.len(), 1);
+    let p = &panoramas[0];
+    assert_eq!(num(p, "frames") as usize, g.panorama_frames);
+    let azimuths: Vec<f64> = serde_wasm_bindgen::from_value(get(p, "azimuthsDeg")).expect("azimuths");
+    for (got, want) in azimuths.iter().zip(&g.panorama_azimuths_deg) {
+        assert!((got - want).abs() < 1e-3, "azimuth {got}, native {want}");
+    }
+    assert_descriptor_close("panorama descriptor", &floats(&get(p, "descriptor")), &g.panorama_descriptor);
+    let counters = st.counters().expect("counters");
+    assert_eq!(num(&counters, "panoramas"), 1.0);
+    // A frame of the wrong size or with a NaN is an exception, and changes nothing.
+    assert_exception(st.push(&sweep[0].0[..100], 64, 768, None), "stitch", "100 values");
+    let mut bad = sweep[0].0.clone();
+    bad[5] = f32::NAN;
+    assert_exception(st.push(&bad, 64, 768, None), "stitch", "angle 0, range 5");
+    assert_eq!(num(&st.counters().expect("counters"), "frames") as usize, sweep.len());
+    assert_exception(Stitcher::new(options(r#"{"blend": "median"}"#)), "options", "unknown variant `median`");
 }
 
 #[wasm_bindgen_test]

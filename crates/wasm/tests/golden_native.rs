@@ -89,6 +89,16 @@ fn compute() -> Computed {
         })
         .expect("decoder");
 
+    let options = mmplace::StitchOptions::default();
+    let encoder = mmplace::panorama_encoder(mmplace::DEFAULT_MODEL_ONNX, &options).expect("panorama encoder");
+    let mut stitcher = mmplace::Stitcher::new(options, Some(encoder)).expect("stitcher");
+    let mut panoramas = Vec::new();
+    for (h, _) in turntable_sweep() {
+        let h = mmplace::Heatmap { angle_bins: 64, range_bins: 768, values: h };
+        panoramas.extend(stitcher.push(&h, None).expect("stitch"));
+    }
+    let place = panoramas.pop().expect("the sweep makes a panorama");
+
     Computed {
         golden: Golden {
             config_json: config.to_json(),
@@ -103,6 +113,9 @@ fn compute() -> Computed {
             uart_dropped_bytes: c.dropped_bytes,
             uart_frame_number_gaps: c.frame_number_gaps,
             uart_points,
+            panorama_frames: place.panorama.frames(),
+            panorama_azimuths_deg: place.panorama.azimuths_deg.clone(),
+            panorama_descriptor: place.descriptor.expect("descriptor"),
         },
         capture_heatmap0,
         uart_heatmap0,
@@ -155,6 +168,18 @@ fn native_results_equal_the_golden_file() {
     for (i, (got, want)) in c.golden.descriptors.iter().zip(&g.descriptors).enumerate() {
         assert_descriptor_close(&format!("descriptor {i}"), got, want);
     }
+    // The panorama: one sweep of 16 frames from stop to stop (the 17th rests), its frames at
+    // the turntable's angles to a degree, the descriptor as blessed.
+    assert_eq!(g.panorama_frames, 16);
+    let truth = turntable_sweep();
+    for (k, az) in g.panorama_azimuths_deg.iter().enumerate() {
+        assert!((az - truth[k].1).abs() < 2.0, "frame {k} placed at {az}°, truly {}°", truth[k].1);
+    }
+    assert_eq!(c.golden.panorama_frames, g.panorama_frames);
+    for (got, want) in c.golden.panorama_azimuths_deg.iter().zip(&g.panorama_azimuths_deg) {
+        assert!((got - want).abs() < 1e-3, "azimuth {got}, golden {want}");
+    }
+    assert_descriptor_close("panorama descriptor", &c.golden.panorama_descriptor, &g.panorama_descriptor);
     // The map file of the same descriptors: the same places, descriptors equal to rounding.
     assert_eq!(c.map.len(), MAP.len());
     let (mine, golden_map) =

@@ -353,7 +353,7 @@ fn run_stitch(args: StitchBenchArgs) -> Result<()> {
         println!("{line}");
     } else {
         println!(
-            "stitching (RP-HC, max blend): median {median:.3} ms per frame (min {min:.3}, max {max:.3}) over {} runs of {n} frames, {panoramas} panoramas",
+            "stitching (RP-HC, mean blend): median {median:.3} ms per frame (min {min:.3}, max {max:.3}) over {} runs of {n} frames, {panoramas} panoramas",
             args.runs
         );
         println!(

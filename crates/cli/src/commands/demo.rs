@@ -11,6 +11,7 @@ use mmplace_sim::dataset;
 
 use crate::commands::eval::{Describer, EvalSettings, IndexArg, MethodArg, evaluate_sequence, markdown};
 use crate::commands::simulate::generate_dataset;
+use crate::commands::stitched::{PanoramaDescriber, StitchArg, Subsets, evaluate_stitched, has_turntable};
 use crate::output::write_bytes;
 use crate::pipeline::{Source, load_encoder};
 
@@ -90,6 +91,27 @@ pub fn run(args: DemoArgs) -> Result<()> {
         pipeline_s += t1.elapsed().as_secs_f64();
         pooled.push(evaluate_sequence(&seq, &yardstick, &yardstick_settings)?);
     }
+    // The turntable sequences again, stitched: one RP-HC panorama per rotation cycle, next
+    // to their sweeping frames matched one by one.
+    let stitch_options = mmplace::StitchOptions::default();
+    let panorama_method = PanoramaDescriber::load(MethodArg::Encoder, args.model.as_deref(), &stitch_options)?;
+    let stitched_settings = EvalSettings { out: args.out.join("stitched"), ..settings.clone() };
+    std::fs::create_dir_all(&stitched_settings.out)
+        .with_context(|| format!("cannot create {}", stitched_settings.out.display()))?;
+    let mut stitched = Vec::new();
+    for sp in plan.sequences.iter().filter(|s| s.role == dataset::Role::Test) {
+        let seq = mmplace_dataset::open_sequence(&data, sp.index)?;
+        if has_turntable(&seq) {
+            stitched.push(evaluate_stitched(
+                &seq,
+                Some(&method),
+                Some(&panorama_method),
+                &[StitchArg::None, StitchArg::Relative],
+                &stitch_options,
+                &stitched_settings,
+            )?);
+        }
+    }
     eprintln!("3/3 results");
     let mut md = markdown(
         &results,
@@ -106,6 +128,32 @@ pub fn run(args: DemoArgs) -> Result<()> {
             100.0 * p.report.recall[0].1
         ));
     }
+    if !stitched.is_empty() {
+        md.push_str(&format!(
+            "\nTurntable sequences with stitching: each rotation cycle's frames made into one RP-HC panorama (a place), \
+             against the same sweeping frames matched one by one ({model_name}); queries in brackets.\n\n\
+             | sequence | recall@1, single frames | recall@1, RP-HC panoramas | 10–40° rotated: frames / panoramas | 1–3 m beside: frames / panoramas |\n|---|---|---|---|---|\n"
+        ));
+        for s in &stitched {
+            let r1 = |arm: StitchArg, pick: &dyn Fn(&Subsets) -> Option<&mmplace_eval::Report>| {
+                s.arms
+                    .iter()
+                    .find(|a| a.stitch == arm)
+                    .and_then(|a| pick(&a.subsets))
+                    .map_or("–".to_string(), |r| format!("{:.1} ({})", 100.0 * r.recall[0].1, r.queries))
+            };
+            md.push_str(&format!(
+                "| {} | {} | {} | {} / {} | {} / {} |\n",
+                s.name,
+                r1(StitchArg::None, &|x| x.all.as_ref()),
+                r1(StitchArg::Relative, &|x| x.all.as_ref()),
+                r1(StitchArg::None, &|x| x.rotation_10_40.as_ref()),
+                r1(StitchArg::Relative, &|x| x.rotation_10_40.as_ref()),
+                r1(StitchArg::None, &|x| x.lateral_1_3.as_ref()),
+                r1(StitchArg::Relative, &|x| x.lateral_1_3.as_ref()),
+            ));
+        }
+    }
     println!("{md}");
     println!(
         "{frames} frames from IF capture to match in {pipeline_s:.1} s ({:.2} ms per frame on this machine, all cores); total {:.0} s",
@@ -113,9 +161,12 @@ pub fn run(args: DemoArgs) -> Result<()> {
         t0.elapsed().as_secs_f64()
     );
     write_bytes(&args.out.join("demo.md"), md.as_bytes())?;
-    let doc = serde_json::json!({ "seed": DEMO_SEED, "model": model_name, "index": args.index, "sequences": results, "pooled_log": pooled });
+    let doc = serde_json::json!({ "seed": DEMO_SEED, "model": model_name, "index": args.index, "sequences": results, "pooled_log": pooled, "stitched": stitched });
     write_bytes(&args.out.join("demo.json"), serde_json::to_string_pretty(&doc)?.as_bytes())?;
-    println!("pictures (PR curves, trajectories) and demo.json in {}", args.out.display());
+    println!(
+        "pictures (PR curves, trajectories; stitched/*_stitch.png: a cycle and its panorama) and demo.json in {}",
+        args.out.display()
+    );
     let mean_of = |rs: &[crate::commands::eval::SequenceResult]| {
         rs.iter().map(|r| r.report.recall[0].1).sum::<f64>() / rs.len().max(1) as f64
     };

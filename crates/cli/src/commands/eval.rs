@@ -157,7 +157,7 @@ pub struct EvalArgs {
     #[arg(long, value_enum, value_delimiter = ',')]
     pub stitch: Vec<StitchArg>,
     /// How overlapping frames are combined in a panorama.
-    #[arg(long, value_enum, default_value_t = BlendArg::Max)]
+    #[arg(long, value_enum, default_value_t = BlendArg::Mean)]
     pub blend: BlendArg,
 }
 

@@ -13,6 +13,8 @@ use mmplace::{
     Blend, EvalInput, Heatmap, IndexKind, Panorama, Place, Pose, StitchMethod, StitchOptions, Stitcher, evaluate,
     panorama_encoder, panorama_input,
 };
+use mmplace_core::capture::SegmentedReader;
+use mmplace_core::{CaptureReader, RawFrame};
 use mmplace_dataset::{Sequence, read_heatmap};
 use mmplace_eval::Report;
 use mmplace_model::Encoder;
@@ -22,8 +24,8 @@ use serde::Serialize;
 
 use crate::commands::eval::{Describer, EvalSettings, MethodArg};
 use crate::output::write_bytes;
-use crate::pipeline::{Source, bar, model_bytes, model_inputs};
-use crate::radar_input::RadarConfigInput;
+use crate::pipeline::{Source, bar, heatmap_pipeline, model_bytes, model_inputs};
+use crate::radar_input::{RadarConfigInput, open_capture};
 
 /// How turntable frames are matched.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize)]
@@ -218,14 +220,66 @@ fn wrap_deg(d: f64) -> f64 {
     if w == -180.0 { 180.0 } else { w }
 }
 
+/// Heatmaps of a sequence's frames, in the order asked: from the `.npy` files, or computed
+/// from the raw IF capture with the paper's heatmap (what `mmplace demo` does).
+enum Heatmaps {
+    Files,
+    Capture {
+        pipeline: Box<mmplace::Pipeline>,
+        reader: Box<CaptureReader<SegmentedReader<std::io::BufReader<std::fs::File>>>>,
+        frame: RawFrame,
+    },
+}
+
+impl Heatmaps {
+    fn open(seq: &Sequence, source: Source) -> Result<Self> {
+        Ok(match source {
+            Source::Heatmaps => Heatmaps::Files,
+            Source::Captures => {
+                let raw = seq.dir.join("raw_data");
+                let cfg = raw.join("radar.cfg");
+                let (config, parsed) = RadarConfigInput { path: cfg.clone(), iq: None, lanes: None }.load()?;
+                crate::radar_input::check_raw_capture(&config, parsed.as_ref(), &cfg)?;
+                let pipeline = heatmap_pipeline(&config, None)?;
+                let capture = open_capture(&[raw.join("adc_data.bin")])
+                    .context("generate the dataset with --raw for the capture pipeline")?;
+                let reader = CaptureReader::new(capture, &config)?;
+                let frame = RawFrame::zeroed(reader.layout());
+                Heatmaps::Capture { pipeline: Box::new(pipeline), reader: Box::new(reader), frame }
+            }
+        })
+    }
+
+    fn get(&mut self, seq: &Sequence, i: usize) -> Result<Heatmap> {
+        match self {
+            Heatmaps::Files => Ok(read_heatmap(&seq.frames[i].heatmap)?),
+            Heatmaps::Capture { pipeline, reader, frame } => {
+                let number = seq.frames[i].index as u64;
+                reader.seek_to_frame(number).with_context(|| format!("{}: frame {number}", seq.name))?;
+                if !reader.read_frame(frame)? {
+                    bail!("{}: the capture ends before frame {number}", seq.name);
+                }
+                let mut out = None;
+                pipeline.process(frame, &mut |f| {
+                    out = Some(f.heatmap.clone());
+                    Ok(())
+                })?;
+                out.with_context(|| format!("{}: frame {number} gave no heatmap", seq.name))
+            }
+        }
+    }
+}
+
 /// Stitch every sweeping run of `seq` with each of `methods` (heatmaps read once).
 fn stitch_all(
     seq: &Sequence,
     describer: &PanoramaDescriber,
     options: &StitchOptions,
     methods: &[StitchMethod],
+    source: Source,
 ) -> Result<(Vec<Vec<Entry>>, Vec<OffsetError>)> {
     let runs = sweeping_runs(seq)?;
+    let mut heatmaps = Heatmaps::open(seq, source)?;
     let truth = seq.radar_heading_deg().or_else(|| seq.turntable_deg());
     let total: usize = runs.iter().map(|r| r.1.len()).sum();
     let pb = bar(total, format!("{} stitching", seq.name));
@@ -237,12 +291,14 @@ fn stitch_all(
             .map(|&method| Stitcher::new(StitchOptions { method, ..options.clone() }, None))
             .collect::<Result<Vec<_>, _>>()?;
         for (k, &i) in run.iter().enumerate() {
-            let path = &seq.frames[i].heatmap;
-            let h: Heatmap = read_heatmap(path)?;
+            let h = heatmaps.get(seq, i)?;
             let last = k + 1 == run.len();
             for (m, st) in stitchers.iter_mut().enumerate() {
-                let mut done =
-                    st.push(&h, None).with_context(|| path.display().to_string())?.into_iter().collect::<Vec<_>>();
+                let mut done = st
+                    .push(&h, None)
+                    .with_context(|| format!("{} frame {}", seq.name, seq.frames[i].index))?
+                    .into_iter()
+                    .collect::<Vec<_>>();
                 if last {
                     done.extend(st.finish()?);
                 }
@@ -328,9 +384,6 @@ pub fn evaluate_stitched(
     options: &StitchOptions,
     settings: &EvalSettings,
 ) -> Result<StitchedSequence> {
-    if settings.source != Source::Heatmaps {
-        bail!("--stitch works on the heatmap files (--source heatmaps)");
-    }
     let passes = seq.passes().with_context(|| format!("{}: --stitch needs the passes in dataset.json", seq.name))?;
     let offsets = seq.offsets().with_context(|| format!("{}: no offsets in dataset.json", seq.name))?;
     let on = seq.turntable_on().unwrap_or_default();
@@ -341,7 +394,7 @@ pub fn evaluate_stitched(
 
     let methods: Vec<StitchMethod> = arms.iter().filter_map(|a| a.method()).collect();
     let stitched = match (panorama_method, methods.is_empty()) {
-        (Some(d), false) => Some((stitch_all(seq, d, options, &methods)?, d.dim())),
+        (Some(d), false) => Some((stitch_all(seq, d, options, &methods, settings.source)?, d.dim())),
         _ => None,
     };
     for &arm in arms {
@@ -395,7 +448,7 @@ pub fn evaluate_stitched(
         }
     }
     if let Some(((entries, _), _)) = &stitched {
-        cycle_picture(seq, &methods, entries, &settings.out)?;
+        cycle_picture(seq, &methods, entries, settings)?;
     }
     Ok(StitchedSequence {
         name: seq.name.clone(),
@@ -406,7 +459,13 @@ pub fn evaluate_stitched(
 }
 
 /// `{seq}_stitch.png`: one query cycle's frames and its panoramas, method by method.
-fn cycle_picture(seq: &Sequence, methods: &[StitchMethod], entries: &[Vec<Entry>], out: &Path) -> Result<()> {
+fn cycle_picture(
+    seq: &Sequence,
+    methods: &[StitchMethod],
+    entries: &[Vec<Entry>],
+    settings: &EvalSettings,
+) -> Result<()> {
+    let out = &settings.out;
     let Some(first) = entries.first() else { return Ok(()) };
     let queries: Vec<&Entry> = first.iter().filter(|e| e.pass > 0).collect();
     let Some(chosen) = queries.get(queries.len() / 2) else { return Ok(()) };
@@ -416,7 +475,8 @@ fn cycle_picture(seq: &Sequence, methods: &[StitchMethod], entries: &[Vec<Entry>
     let n = chosen.frames.len();
     let shown: Vec<usize> =
         if n <= 8 { chosen.frames.clone() } else { (0..8).map(|k| chosen.frames[(k * (n - 1) + 3) / 7]).collect() };
-    let frames: Vec<Heatmap> = shown.iter().map(|&i| read_heatmap(&seq.frames[i].heatmap)).collect::<Result<_, _>>()?;
+    let mut source = Heatmaps::open(seq, settings.source)?;
+    let frames: Vec<Heatmap> = shown.iter().map(|&i| source.get(seq, i)).collect::<Result<_>>()?;
     let r = chosen.panorama.range_bins;
     // Metres from the sequence's radar configuration (the heatmap's range FFT is the ADC
     // sample count rounded up to a power of two); bin numbers if it cannot be read.

@@ -44,6 +44,11 @@ pub struct Golden {
     pub uart_frame_number_gaps: u64,
     /// TLV 1 points of the first UART frame: x, y, z, doppler.
     pub uart_points: Vec<[f32; 4]>,
+    /// The RP-HC panorama of [`turntable_sweep`]: its frames, their placed azimuths, and its
+    /// descriptor with the shipped encoder over the panorama's rows.
+    pub panorama_frames: usize,
+    pub panorama_azimuths_deg: Vec<f64>,
+    pub panorama_descriptor: Vec<f32>,
 }
 
 pub fn golden() -> Golden {
@@ -73,4 +78,44 @@ pub fn assert_descriptor_close(what: &str, got: &[f32], want: &[f32]) {
     for (i, (g, w)) in got.iter().zip(want).enumerate() {
         assert!((g - w).abs() <= DESCRIPTOR_TOL, "{what}: component {i} is {g}, golden {w}");
     }
+}
+
+/// One sweep of a turntable over a scene of point targets, rendered analytically (the
+/// 8-element array's factor in sin θ, a Gaussian in range): the heatmaps (64 × 768) and the
+/// turntable's angle of each. Deterministic, so native code and the browser render the same.
+pub fn turntable_sweep() -> Vec<(Vec<f32>, f64)> {
+    const A: usize = 64;
+    const R: usize = 768;
+    let mut state = 12345u64;
+    let mut next = || {
+        state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let targets: Vec<(f64, f64, f64)> =
+        (0..60).map(|_| (20.0 + 480.0 * next(), -175.0 + 350.0 * next(), 0.2 + next())).collect();
+    // −90° to +90°: accelerating, cruising at 15° a frame, braking, then resting at the stop.
+    let angles =
+        [-90.0, -87.0, -78.0, -64.0, -49.0, -34.0, -19.0, -4.0, 11.0, 26.0, 41.0, 56.0, 71.0, 83.0, 89.0, 90.0, 90.0];
+    angles
+        .iter()
+        .map(|&psi| {
+            let mut h = vec![0.002f32; A * R];
+            for &(bin, azimuth, power) in &targets {
+                let theta = (azimuth - psi).to_radians();
+                if theta.abs() >= std::f64::consts::FRAC_PI_2 {
+                    continue;
+                }
+                for i in 0..A {
+                    let s = 2.0 * (A as f64 / 2.0 - i as f64) / A as f64;
+                    let u = std::f64::consts::PI * (s - theta.sin()) / 2.0;
+                    let af = if u.sin().abs() < 1e-12 { 1.0 } else { ((8.0 * u).sin() / (8.0 * u.sin())).abs() };
+                    for k in (bin as usize).saturating_sub(4)..=((bin as usize) + 4).min(R - 1) {
+                        let d = k as f64 - bin;
+                        h[i * R + k] += (power * af * theta.cos() * (-0.5 * d * d).exp()) as f32;
+                    }
+                }
+            }
+            (h, psi)
+        })
+        .collect()
 }
