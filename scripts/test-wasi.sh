@@ -3,6 +3,8 @@
 # by scripts/tools.sh), against the native CLI on the same inputs:
 # - `stream` on a capture and on a UART stream with garbage: the same frames, matches and counters,
 #   descriptors within 1e-5, squared distances within 1e-5 (latencies differ);
+# - `stream --stitch` on a simulated turntable capture: the same panoramas (frames, azimuths,
+#   descriptors within 1e-5);
 # - `heatmap`: the same .npy heatmaps within 1e-5; `index build` and `query`: the same matches
 #   as native, and a map built by either, queried by the other with its own frames, gives each
 #   frame its own entry and pose;
@@ -39,6 +41,14 @@ for n, w in zip(native, wasi):
     if "counters" in n:
         assert n == w, f"{name}: counters differ: {n} vs {w}"
         continue
+    if "panorama" in n:
+        pn, pw = n["panorama"], w["panorama"]
+        assert pn["frames"] == pw["frames"], f"{name}: panorama frames differ"
+        assert max(abs(a - b) for a, b in zip(pn["azimuths_deg"], pw["azimuths_deg"])) <= 1e-3, f"{name}: panorama azimuths differ"
+        if "descriptor" in n:
+            dn, dw = n["descriptor"], w["descriptor"]
+            assert len(dn) == len(dw) > 0 and max(abs(a - b) for a, b in zip(dn, dw)) <= 1e-5, f"{name}: panorama descriptors differ"
+        continue
     assert n["frame"] == w["frame"], (n["frame"], w["frame"])
     if "descriptor" in n:
         dn, dw = n["descriptor"], w["descriptor"]
@@ -62,6 +72,12 @@ stream_both() { # name stdin-file args...
 }
 
 stream_both capture "$fixtures/paper_targets.bin" --radar-config "$fixtures/paper_targets.cfg" --map "$fixtures/map.bin" --top 3 --descriptor
+# A radar on a sweeping turntable (simulated here): its cycles stitched into panoramas, the
+# same frames, azimuths and panorama descriptors under wasmtime.
+"$native" simulate --world parking --turntable --route-length 8 --passes map --out "$work/tt" > /dev/null
+stream_both stitch "$work/tt/adc_data.bin" --radar-config "$work/tt/radar.cfg" --stitch --descriptor
+python3 -c 'import json, sys; p = [json.loads(l)["panorama"] for l in open(sys.argv[1]) if "panorama" in l]; assert len(p) >= 2 and all(len(x["frames"]) >= 12 and abs(x["span_deg"] - 180) < 20 for x in p), p' \
+  "$work/stitch.native.jsonl"
 # The TI demo stream for the same radar, frames written by the bench command's encoder of the
 # format, with garbage between them.
 "$native" bench pipeline --radar-config "$fixtures/paper_targets.cfg" --write-inputs "$work" --runs 1 --frames 1 --map-entries 1 --json > /dev/null

@@ -27,6 +27,10 @@ pub struct EvalInput<'a> {
     pub query_poses: &'a [Pose],
     /// Per query, its (lateral m, rotational °) offset from the map pass, when known.
     pub query_offsets: Option<&'a [(f64, f64)]>,
+    /// Descriptors per query (1 normally): with more, `query_descriptors` holds each query's
+    /// variants end to end (a panorama at several azimuth shifts, say) and a map entry ranks by
+    /// its nearest variant.
+    pub query_variants: usize,
 }
 
 /// The result, with what the trajectory picture draws.
@@ -102,12 +106,14 @@ impl Hubness {
 /// `radius_m` (x–y).
 pub fn evaluate(input: EvalInput<'_>, index: IndexKind, radius_m: f64) -> Result<Evaluation, Error> {
     let d = input.dim;
-    let sizes_fit = input.map_descriptors.len() == input.map_places.len() * d
-        && input.query_descriptors.len() == input.query_poses.len() * d
+    let v = input.query_variants;
+    let sizes_fit = v > 0
+        && input.map_descriptors.len() == input.map_places.len() * d
+        && input.query_descriptors.len() == input.query_poses.len() * v * d
         && input.query_offsets.is_none_or(|o| o.len() == input.query_poses.len());
     if !sizes_fit {
         return Err(Error::Index(mmplace_index::IndexError::Descriptor(format!(
-            "{} map values for {} places and {} query values for {} poses of {d}-d descriptors (offsets: {:?})",
+            "{} map values for {} places and {} query values for {} poses × {v} variants of {d}-d descriptors (offsets: {:?})",
             input.map_descriptors.len(),
             input.map_places.len(),
             input.query_descriptors.len(),
@@ -123,7 +129,23 @@ pub fn evaluate(input: EvalInput<'_>, index: IndexKind, radius_m: f64) -> Result
         map = map.compact(mmplace_index::CompactParams { dims, ..Default::default() })?;
     }
     let n = input.query_poses.len();
-    let results = map.search_batch(input.query_descriptors, n, RETRIEVED)?;
+    let all = map.search_batch(input.query_descriptors, n * v, if v == 1 { RETRIEVED } else { RETRIEVED * 2 })?;
+    // Each query's variants merged: every entry at its smallest distance, nearest first.
+    let results: Vec<Vec<mmplace_index::Match>> = all
+        .chunks(v)
+        .map(|variants| {
+            let mut best = std::collections::BTreeMap::<usize, f32>::new();
+            for m in variants.iter().flatten() {
+                let e = best.entry(m.entry).or_insert(f32::INFINITY);
+                *e = e.min(m.distance);
+            }
+            let mut merged: Vec<mmplace_index::Match> =
+                best.into_iter().map(|(entry, distance)| mmplace_index::Match { entry, distance }).collect();
+            merged.sort_by(|a, b| a.distance.total_cmp(&b.distance).then(a.entry.cmp(&b.entry)));
+            merged.truncate(RETRIEVED);
+            merged
+        })
+        .collect();
     let mut outcomes = Vec::with_capacity(n);
     let mut without_positive = 0;
     let (mut correct_xy, mut wrong_xy, mut wrong_links) = (Vec::new(), Vec::new(), Vec::new());
@@ -165,7 +187,40 @@ pub fn evaluate(input: EvalInput<'_>, index: IndexKind, radius_m: f64) -> Result
 
 #[cfg(test)]
 mod tests {
-    use super::Hubness;
+    use super::{EvalInput, Hubness, evaluate};
+    use crate::map::IndexKind;
+    use mmplace_core::Pose;
+    use mmplace_index::Place;
+
+    #[test]
+    fn a_query_ranks_entries_by_its_nearest_variant() {
+        // Three unit descriptors 20 m apart; the query stands at the third place, its first
+        // variant looks like the first place, its second like the third.
+        let map = [1.0f32, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0];
+        let places: Vec<Place> = (0..3)
+            .map(|i| Place { pose: Pose::new(20.0 * i as f64, 0.0, 0.0), frame: i, sequence: "s".into() })
+            .collect();
+        let query = [0.9f32, 0.436, 0.0, 0.0, 0.1, 0.995];
+        let poses = [Pose::new(40.0, 0.0, 0.0)];
+        let run = |variants: usize, q: &[f32]| {
+            let input = EvalInput {
+                dim: 3,
+                map_descriptors: &map,
+                map_places: &places,
+                query_descriptors: q,
+                query_poses: &poses,
+                query_offsets: None,
+                query_variants: variants,
+            };
+            evaluate(input, IndexKind::Exact, 3.0)
+        };
+        // The first variant alone matches the wrong place; with both, the right one wins.
+        assert_eq!(run(1, &query[..3]).unwrap().report.recall[0].1, 0.0);
+        assert_eq!(run(2, &query).unwrap().report.recall[0].1, 1.0);
+        // Sizes that do not fit the variant count are refused.
+        assert!(run(2, &query[..3]).is_err());
+        assert!(run(0, &[]).is_err());
+    }
 
     #[test]
     fn hubs_are_counted_from_the_wrong_matches() {

@@ -300,6 +300,7 @@ fn options_and_inputs_that_would_give_wrong_descriptors_are_refused() {
         query_descriptors: &d,
         query_poses: &poses,
         query_offsets: None,
+        query_variants: 1,
     };
     assert!(mmplace::evaluate(input, IndexKind::Exact, 3.0).is_err());
 }

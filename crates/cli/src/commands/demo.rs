@@ -94,7 +94,7 @@ pub fn run(args: DemoArgs) -> Result<()> {
     // The turntable sequences again, stitched: one RP-HC panorama per rotation cycle, next
     // to their sweeping frames matched one by one.
     let stitch_options = mmplace::StitchOptions::default();
-    let panorama_method = PanoramaDescriber::load(MethodArg::Encoder, args.model.as_deref(), &stitch_options)?;
+    let panorama_method = PanoramaDescriber::load(MethodArg::Encoder, args.model.as_deref(), &stitch_options, 0.0)?;
     let stitched_settings = EvalSettings { out: args.out.join("stitched"), ..settings.clone() };
     std::fs::create_dir_all(&stitched_settings.out)
         .with_context(|| format!("cannot create {}", stitched_settings.out.display()))?;

@@ -159,6 +159,11 @@ pub struct EvalArgs {
     /// How overlapping frames are combined in a panorama.
     #[arg(long, value_enum, default_value_t = BlendArg::Mean)]
     pub blend: BlendArg,
+    /// Rotation search: each query panorama is also described at azimuth shifts up to ±this
+    /// many degrees (in 7.5° steps) and a map entry ranks by the nearest (0: off). The vehicle's
+    /// own heading differs between passes, and the panorama's anchor turns with it.
+    #[arg(long, default_value_t = 0.0)]
+    pub rotation_search: f64,
 }
 
 /// How to evaluate: what `mmplace eval` and `mmplace demo` share.
@@ -234,6 +239,7 @@ pub fn evaluate_sequence(seq: &Sequence, method: &Describer, settings: &EvalSett
         query_descriptors: &queries,
         query_poses: &query_poses,
         query_offsets: offsets.as_deref(),
+        query_variants: 1,
     };
     let ev = evaluate(input, settings.index, settings.radius_m)?;
     let rep = &ev.report;
@@ -374,7 +380,7 @@ fn run_stitched(
 ) -> Result<()> {
     let options = mmplace::StitchOptions { blend: args.blend.into(), ..mmplace::StitchOptions::default() };
     let panorama = if args.stitch.iter().any(|&a| a != StitchArg::None) {
-        Some(PanoramaDescriber::load(args.method, args.model.as_deref(), &options)?)
+        Some(PanoramaDescriber::load(args.method, args.model.as_deref(), &options, args.rotation_search)?)
     } else {
         None
     };

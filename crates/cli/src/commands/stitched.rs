@@ -76,20 +76,27 @@ impl From<BlendArg> for Blend {
 }
 
 /// What describes a panorama: the encoder over the panorama's rows, or the same no-learning
-/// pooling as for frames (2 × 8 blocks: 7.5° × 0.39 m).
+/// pooling as for frames (2 × 8 blocks: 7.5° × 0.39 m); and the azimuth shifts a query
+/// panorama is also described at (rotation search), each map entry ranking by its nearest.
 #[derive(Debug)]
-pub enum PanoramaDescriber {
-    /// The encoder's weights over 96 rows.
+pub struct PanoramaDescriber {
+    kind: PanoramaKind,
+    /// Row shifts of each query panorama (`[0]`: no search).
+    query_shifts: Vec<isize>,
+}
+
+#[derive(Debug)]
+enum PanoramaKind {
     Encoder(Encoder),
-    /// No learning.
     Pooled(PooledDescriptor),
 }
 
 impl PanoramaDescriber {
-    /// The describer for `method` (`model` for the encoder).
-    pub fn load(method: MethodArg, model: Option<&Path>, options: &StitchOptions) -> Result<Self> {
+    /// The describer for `method` (`model` for the encoder); queries also shifted by up to
+    /// ±`search_deg` of azimuth in steps of two panorama rows.
+    pub fn load(method: MethodArg, model: Option<&Path>, options: &StitchOptions, search_deg: f64) -> Result<Self> {
         let pooled = |scale| {
-            PanoramaDescriber::Pooled(PooledDescriptor {
+            PanoramaKind::Pooled(PooledDescriptor {
                 scale,
                 angle_bins: options.panorama_rows,
                 range_bins: options.range_bins,
@@ -97,27 +104,59 @@ impl PanoramaDescriber {
                 range_pool: 8,
             })
         };
-        Ok(match method {
-            MethodArg::Encoder => PanoramaDescriber::Encoder(panorama_encoder(&model_bytes(model)?, options)?),
+        let kind = match method {
+            MethodArg::Encoder => PanoramaKind::Encoder(panorama_encoder(&model_bytes(model)?, options)?),
             MethodArg::PooledLog => pooled(PooledScale::LogOverMedian),
             MethodArg::PooledLogMean => pooled(PooledScale::LogOverMean),
             MethodArg::PooledLinear => pooled(PooledScale::Linear),
-        })
+        };
+        if !(search_deg.is_finite() && (0.0..=180.0).contains(&search_deg)) {
+            bail!("--rotation-search {search_deg}: give degrees from 0 to 180");
+        }
+        let step = 2isize;
+        let row_deg = 360.0 / options.panorama_rows as f64;
+        let max = (search_deg / (row_deg * step as f64)).floor() as isize;
+        let query_shifts = (-max..=max).map(|k| k * step).collect();
+        Ok(PanoramaDescriber { kind, query_shifts })
     }
 
     fn dim(&self) -> usize {
-        match self {
-            PanoramaDescriber::Encoder(e) => e.contract().descriptor_dim,
-            PanoramaDescriber::Pooled(p) => p.dim(),
+        match &self.kind {
+            PanoramaKind::Encoder(e) => e.contract().descriptor_dim,
+            PanoramaKind::Pooled(p) => p.dim(),
         }
     }
 
-    fn describe(&self, panorama: &Panorama) -> Result<Vec<f32>> {
-        let x = panorama_input(panorama)?;
-        Ok(match self {
-            PanoramaDescriber::Encoder(e) => e.embed(&x)?,
-            PanoramaDescriber::Pooled(p) => p.describe(&x)?,
+    /// Descriptors per query panorama.
+    fn variants(&self) -> usize {
+        self.query_shifts.len()
+    }
+
+    fn describe_values(&self, x: &[f32]) -> Result<Vec<f32>> {
+        Ok(match &self.kind {
+            PanoramaKind::Encoder(e) => e.embed(x)?,
+            PanoramaKind::Pooled(p) => p.describe(x)?,
         })
+    }
+
+    /// A map panorama's descriptor.
+    fn describe(&self, panorama: &Panorama) -> Result<Vec<f32>> {
+        self.describe_values(&panorama_input(panorama)?)
+    }
+
+    /// A query panorama's descriptors, one per shift, end to end. The panorama spans 360°, so
+    /// a shift of azimuth is a circular shift of its rows.
+    fn describe_query(&self, panorama: &Panorama) -> Result<Vec<f32>> {
+        let x = panorama_input(panorama)?;
+        let (rows, r) = (panorama.rows, panorama.range_bins);
+        let mut out = Vec::with_capacity(self.variants() * self.dim());
+        for &k in &self.query_shifts {
+            let shift = k.rem_euclid(rows as isize) as usize;
+            let mut rolled = x.clone();
+            rolled.rotate_right(shift * r);
+            out.extend(self.describe_values(&rolled)?);
+        }
+        Ok(out)
     }
 }
 
@@ -316,7 +355,7 @@ fn stitch_all(
                             errors[m].1 += usize::from(s.fallback.is_some());
                         }
                     }
-                    let descriptor = describer.describe(&p)?;
+                    let descriptor = if *pass == 0 { describer.describe(&p)? } else { describer.describe_query(&p)? };
                     let middle = run[p.middle_frame() as usize];
                     entries[m].push(Entry { pass: *pass, middle, descriptor, frames, panorama: p });
                 }
@@ -342,20 +381,29 @@ fn stitch_all(
 }
 
 /// The three subsets' reports of one map and its queries.
+/// The queries of one evaluation: `variants` descriptors each, their poses and offsets.
+struct Queries<'a> {
+    descriptors: &'a [f32],
+    poses: &'a [Pose],
+    offsets: &'a [(f64, f64)],
+    variants: usize,
+}
+
 fn subsets(
     dim: usize,
     map: (&[f32], &[Place]),
-    queries: (&[f32], &[Pose], &[(f64, f64)]),
+    queries: Queries<'_>,
     index: IndexKind,
     radius_m: f64,
 ) -> Result<Subsets> {
-    let (qd, qp, qo) = queries;
+    let (qd, qp, qo, v) = (queries.descriptors, queries.poses, queries.offsets, queries.variants);
+    let per = dim * v;
     let pick = |keep: &dyn Fn(&(f64, f64)) -> bool| -> Result<Option<Report>> {
         let ids: Vec<usize> = (0..qp.len()).filter(|&i| keep(&qo[i])).collect();
         if ids.is_empty() || map.1.is_empty() {
             return Ok(None);
         }
-        let d: Vec<f32> = ids.iter().flat_map(|&i| qd[i * dim..(i + 1) * dim].iter().copied()).collect();
+        let d: Vec<f32> = ids.iter().flat_map(|&i| qd[i * per..(i + 1) * per].iter().copied()).collect();
         let p: Vec<Pose> = ids.iter().map(|&i| qp[i]).collect();
         let o: Vec<(f64, f64)> = ids.iter().map(|&i| qo[i]).collect();
         let input = EvalInput {
@@ -365,6 +413,7 @@ fn subsets(
             query_descriptors: &d,
             query_poses: &p,
             query_offsets: Some(&o),
+            query_variants: v,
         };
         Ok(Some(evaluate(input, index, radius_m)?.report))
     };
@@ -394,7 +443,7 @@ pub fn evaluate_stitched(
 
     let methods: Vec<StitchMethod> = arms.iter().filter_map(|a| a.method()).collect();
     let stitched = match (panorama_method, methods.is_empty()) {
-        (Some(d), false) => Some((stitch_all(seq, d, options, &methods, settings.source)?, d.dim())),
+        (Some(d), false) => Some((stitch_all(seq, d, options, &methods, settings.source)?, (d.dim(), d.variants()))),
         _ => None,
     };
     for &arm in arms {
@@ -416,7 +465,7 @@ pub fn evaluate_stitched(
                     subsets: subsets(
                         describer.dim(),
                         (&md, &places),
-                        (&qd, &poses, &offs),
+                        Queries { descriptors: &qd, poses: &poses, offsets: &offs, variants: 1 },
                         settings.index,
                         settings.radius_m,
                     )?,
@@ -425,7 +474,7 @@ pub fn evaluate_stitched(
                 });
             }
             Some(method) => {
-                let Some(((entries, errors), dim)) = &stitched else { continue };
+                let Some(((entries, errors), (dim, variants))) = &stitched else { continue };
                 let m = methods.iter().position(|&x| x == method).unwrap_or(0);
                 let (map, queries): (Vec<&Entry>, Vec<&Entry>) = entries[m].iter().partition(|e| e.pass == 0);
                 let md: Vec<f32> = map.iter().flat_map(|e| e.descriptor.iter().copied()).collect();
@@ -438,7 +487,13 @@ pub fn evaluate_stitched(
                     stitch: arm,
                     map_entries: places.len(),
                     queries: poses.len(),
-                    subsets: subsets(*dim, (&md, &places), (&qd, &poses, &offs), settings.index, settings.radius_m)?,
+                    subsets: subsets(
+                        *dim,
+                        (&md, &places),
+                        Queries { descriptors: &qd, poses: &poses, offsets: &offs, variants: *variants },
+                        settings.index,
+                        settings.radius_m,
+                    )?,
                     frames_per_panorama: Some(
                         entries[m].iter().map(|e| e.frames.len()).sum::<usize>() as f64 / n as f64,
                     ),
