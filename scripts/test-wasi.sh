@@ -76,7 +76,7 @@ stream_both capture "$fixtures/paper_targets.bin" --radar-config "$fixtures/pape
 # same frames, azimuths and panorama descriptors under wasmtime.
 "$native" simulate --world parking --turntable --route-length 8 --passes map --out "$work/tt" > /dev/null
 stream_both stitch "$work/tt/adc_data.bin" --radar-config "$work/tt/radar.cfg" --stitch --descriptor
-python3 -c 'import json, sys; p = [json.loads(l)["panorama"] for l in open(sys.argv[1]) if "panorama" in l]; assert len(p) >= 2 and all(len(x["frames"]) >= 12 and abs(x["span_deg"] - 180) < 20 for x in p), p' \
+python3 -c 'import json, sys; p = [d["panorama"] for d in map(json.loads, open(sys.argv[1])) if "panorama" in d]; assert len(p) >= 2 and all(len(x["frames"]) >= 12 and abs(x["span_deg"] - 180) < 20 for x in p), p' \
   "$work/stitch.native.jsonl"
 # The TI demo stream for the same radar, frames written by the bench command's encoder of the
 # format, with garbage between them.
