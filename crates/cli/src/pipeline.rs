@@ -1,12 +1,15 @@
 //! The CLI's side of the pipeline: files in, progress bars drawn. The computing is the facade's
 //! (`mmplace`): heatmaps of capture frames, model inputs, descriptors.
 
-use std::path::Path;
+use std::fs::File;
+use std::io::BufReader;
+use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use clap::ValueEnum;
 use indicatif::{ProgressBar, ProgressStyle};
-use mmplace::{DEFAULT_MODEL_LABEL, Encoder, Event, HeatmapOptions, Pipeline, PipelineOptions, RadarConfig};
+use mmplace::{DEFAULT_MODEL_LABEL, Encoder, Event, Heatmap, HeatmapOptions, Pipeline, PipelineOptions, RadarConfig};
+use mmplace_core::capture::SegmentedReader;
 use mmplace_core::{CaptureReader, RawFrame};
 use mmplace_dataset::{Sequence, read_heatmap};
 use mmplace_model::prepare_input;
@@ -80,17 +83,10 @@ pub fn from_capture(
     range_bins: usize,
     pb: &ProgressBar,
 ) -> Result<Vec<Vec<f32>>> {
-    let (config, parsed) = RadarConfigInput { path: cfg_path.to_path_buf(), iq: None, lanes: None }.load()?;
-    crate::radar_input::check_raw_capture(&config, parsed.as_ref(), cfg_path)?;
-    let mut pipeline = heatmap_pipeline(&config, None)?;
-    let capture =
-        open_capture(&[bin_path.to_path_buf()]).context("generate the dataset with --raw for the capture pipeline")?;
-    let (full, _) = pipeline.plan().layout().frames_in(capture.len());
-    let mut reader = CaptureReader::new(capture, &config)?;
-    let mut frame = RawFrame::zeroed(reader.layout());
+    let mut capture = CaptureHeatmaps::open(cfg_path, bin_path)?;
     let all: Vec<usize>;
     let numbers = if numbers.is_empty() {
-        all = (0..full as usize).collect();
+        all = (0..capture.frames()).collect();
         pb.set_length(all.len() as u64);
         &all[..]
     } else {
@@ -98,17 +94,64 @@ pub fn from_capture(
     };
     let mut out = Vec::with_capacity(numbers.len());
     for &number in numbers {
-        reader.seek_to_frame(number as u64).with_context(|| format!("{}: frame {number}", bin_path.display()))?;
-        if !reader.read_frame(&mut frame)? {
-            bail!("{}: the capture ends before frame {number}", bin_path.display());
-        }
-        pipeline.process(&frame, &mut |f| {
-            out.push(prepare_input(f.heatmap, angle_bins, range_bins)?);
+        capture.with_heatmap(number, &mut |h| {
+            out.push(prepare_input(h, angle_bins, range_bins)?);
             Ok(())
         })?;
         pb.inc(1);
     }
     Ok(out)
+}
+
+/// The heatmaps of a raw DCA1000 capture's frames, by frame number: the paper's heatmap of the
+/// IF samples, one frame read at a time.
+pub struct CaptureHeatmaps {
+    pipeline: Pipeline,
+    reader: CaptureReader<SegmentedReader<BufReader<File>>>,
+    frame: RawFrame,
+    bin_path: PathBuf,
+    frames: usize,
+}
+
+impl CaptureHeatmaps {
+    /// The capture `bin_path` of the radar configured by `cfg_path`.
+    pub fn open(cfg_path: &Path, bin_path: &Path) -> Result<Self> {
+        let (config, parsed) = RadarConfigInput { path: cfg_path.to_path_buf(), iq: None, lanes: None }.load()?;
+        crate::radar_input::check_raw_capture(&config, parsed.as_ref(), cfg_path)?;
+        let pipeline = heatmap_pipeline(&config, None)?;
+        let capture = open_capture(&[bin_path.to_path_buf()])
+            .context("generate the dataset with --raw for the capture pipeline")?;
+        let (frames, _) = pipeline.plan().layout().frames_in(capture.len());
+        let reader = CaptureReader::new(capture, &config)?;
+        let frame = RawFrame::zeroed(reader.layout());
+        Ok(CaptureHeatmaps { pipeline, reader, frame, bin_path: bin_path.to_path_buf(), frames: frames as usize })
+    }
+
+    /// Whole frames in the capture.
+    pub fn frames(&self) -> usize {
+        self.frames
+    }
+
+    /// Call `use_heatmap` with the heatmap of frame `number`.
+    pub fn with_heatmap(&mut self, number: usize, use_heatmap: &mut dyn FnMut(&Heatmap) -> Result<()>) -> Result<()> {
+        let path = self.bin_path.display();
+        self.reader.seek_to_frame(number as u64).with_context(|| format!("{path}: frame {number}"))?;
+        if !self.reader.read_frame(&mut self.frame)? {
+            bail!("{path}: the capture ends before frame {number}");
+        }
+        let mut failed = None;
+        self.pipeline.process(&self.frame, &mut |f| {
+            use_heatmap(f.heatmap).map_err(|e| {
+                let message = format!("{e:#}");
+                failed = Some(e);
+                mmplace::Error::Io(message)
+            })
+        })?;
+        match failed {
+            Some(e) => Err(e),
+            None => Ok(()),
+        }
+    }
 }
 
 /// A pipeline that makes heatmaps only (the paper's options, fitted to `config`, unless given).

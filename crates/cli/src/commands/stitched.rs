@@ -13,8 +13,6 @@ use mmplace::{
     Blend, EvalInput, Heatmap, IndexKind, Panorama, Place, Pose, StitchMethod, StitchOptions, Stitcher, evaluate,
     panorama_encoder, panorama_input,
 };
-use mmplace_core::capture::SegmentedReader;
-use mmplace_core::{CaptureReader, RawFrame};
 use mmplace_dataset::{Sequence, read_heatmap};
 use mmplace_eval::Report;
 use mmplace_model::Encoder;
@@ -24,8 +22,8 @@ use serde::Serialize;
 
 use crate::commands::eval::{Describer, EvalSettings, MethodArg};
 use crate::output::write_bytes;
-use crate::pipeline::{Source, bar, heatmap_pipeline, model_bytes, model_inputs};
-use crate::radar_input::{RadarConfigInput, open_capture};
+use crate::pipeline::{CaptureHeatmaps, Source, bar, model_bytes, model_inputs};
+use crate::radar_input::RadarConfigInput;
 
 /// How turntable frames are matched.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize)]
@@ -263,11 +261,7 @@ fn wrap_deg(d: f64) -> f64 {
 /// from the raw IF capture with the paper's heatmap (what `mmplace demo` does).
 enum Heatmaps {
     Files,
-    Capture {
-        pipeline: Box<mmplace::Pipeline>,
-        reader: Box<CaptureReader<SegmentedReader<std::io::BufReader<std::fs::File>>>>,
-        frame: RawFrame,
-    },
+    Capture(Box<CaptureHeatmaps>),
 }
 
 impl Heatmaps {
@@ -276,15 +270,7 @@ impl Heatmaps {
             Source::Heatmaps => Heatmaps::Files,
             Source::Captures => {
                 let raw = seq.dir.join("raw_data");
-                let cfg = raw.join("radar.cfg");
-                let (config, parsed) = RadarConfigInput { path: cfg.clone(), iq: None, lanes: None }.load()?;
-                crate::radar_input::check_raw_capture(&config, parsed.as_ref(), &cfg)?;
-                let pipeline = heatmap_pipeline(&config, None)?;
-                let capture = open_capture(&[raw.join("adc_data.bin")])
-                    .context("generate the dataset with --raw for the capture pipeline")?;
-                let reader = CaptureReader::new(capture, &config)?;
-                let frame = RawFrame::zeroed(reader.layout());
-                Heatmaps::Capture { pipeline: Box::new(pipeline), reader: Box::new(reader), frame }
+                Heatmaps::Capture(Box::new(CaptureHeatmaps::open(&raw.join("radar.cfg"), &raw.join("adc_data.bin"))?))
             }
         })
     }
@@ -292,18 +278,13 @@ impl Heatmaps {
     fn get(&mut self, seq: &Sequence, i: usize) -> Result<Heatmap> {
         match self {
             Heatmaps::Files => Ok(read_heatmap(&seq.frames[i].heatmap)?),
-            Heatmaps::Capture { pipeline, reader, frame } => {
-                let number = seq.frames[i].index as u64;
-                reader.seek_to_frame(number).with_context(|| format!("{}: frame {number}", seq.name))?;
-                if !reader.read_frame(frame)? {
-                    bail!("{}: the capture ends before frame {number}", seq.name);
-                }
+            Heatmaps::Capture(capture) => {
                 let mut out = None;
-                pipeline.process(frame, &mut |f| {
-                    out = Some(f.heatmap.clone());
+                capture.with_heatmap(seq.frames[i].index, &mut |h| {
+                    out = Some(h.clone());
                     Ok(())
                 })?;
-                out.with_context(|| format!("{}: frame {number} gave no heatmap", seq.name))
+                out.with_context(|| format!("{}: frame {} gave no heatmap", seq.name, seq.frames[i].index))
             }
         }
     }
