@@ -38,7 +38,7 @@ pub enum Window {
 }
 
 impl Window {
-    fn coefficients(self, n: usize) -> Vec<f32> {
+    pub(crate) fn coefficients(self, n: usize) -> Vec<f32> {
         let denom = (n.max(2) - 1) as f64;
         (0..n)
             .map(|i| {

@@ -4,6 +4,7 @@
 //! - [`capture`]: DCA1000 raw captures (frame layout, streaming reader and writer, split files,
 //!   recorded UDP packet streams).
 //! - [`heatmap`]: the range–azimuth heatmap of mmPlace, planned once and computed per frame.
+//! - [`pointcloud`]: IF → 2-D point cloud by CFAR (the point-cloud baselines' input).
 //! - [`pose`]: the pose type of odometry, maps and matches.
 //! - [`uart`]: the TI demo's UART data stream (frames, TLVs, the azimuth heatmap, points).
 //! - [`stitch`]: turntable heatmap stitching (RP-HC / FS-HC panoramas of a rotation cycle).
@@ -15,6 +16,7 @@
 pub mod capture;
 pub mod config;
 pub mod heatmap;
+pub mod pointcloud;
 pub mod pose;
 pub mod stitch;
 pub mod turntable;
