@@ -2,6 +2,7 @@
 //! simulation, training, evaluation and benchmarks). A thin adapter: files, progress bars and
 //! argument parsing live here; every computation lives in the library crates.
 
+mod clouds;
 mod commands;
 mod output;
 mod pipeline;
@@ -21,6 +22,8 @@ struct Cli {
 enum Command {
     /// Range–azimuth heatmaps (paper Eq. 3) from a DCA1000 raw capture.
     Heatmap(commands::heatmap::HeatmapArgs),
+    /// 2-D point clouds of a raw capture (CA-CFAR, as the point-cloud baselines see it).
+    Pointcloud(commands::pointcloud::PointCloudCommandArgs),
     /// Read a radar configuration (TI .cfg or JSON) and print it with its derived values.
     RadarConfig(commands::radar_config::RadarConfigArgs),
     /// Simulate one sequence: DCA1000 capture, .cfg, poses, turntable log (and previews).
@@ -50,6 +53,7 @@ fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Heatmap(args) => commands::heatmap::run(args),
+        Command::Pointcloud(args) => commands::pointcloud::run(args),
         Command::RadarConfig(args) => commands::radar_config::run(args),
         Command::Simulate(args) => commands::simulate::run_simulate(args),
         Command::Dataset(args) => commands::simulate::run_dataset(args),

@@ -198,6 +198,7 @@ const MAGNITUDE_FLOOR: f32 = 1e-12;
 pub struct PointCloudPlan {
     options: PointCloudOptions,
     layout: FrameLayout,
+    range_fft_size: usize,
     range_bins: usize,
     range_spacing_m: f64,
     velocity_resolution: f64,
@@ -306,6 +307,7 @@ impl PointCloudPlan {
         Ok(PointCloudPlan {
             options: o.clone(),
             layout,
+            range_fft_size: nfft,
             range_bins,
             range_spacing_m: spacing,
             velocity_resolution: config.velocity_resolution_m_per_s(),
@@ -319,6 +321,10 @@ impl PointCloudPlan {
     /// The options in use.
     pub fn options(&self) -> &PointCloudOptions {
         &self.options
+    }
+    /// Range FFT size.
+    pub fn range_fft_size(&self) -> usize {
+        self.range_fft_size
     }
     /// Range bins searched.
     pub fn range_bins(&self) -> usize {

@@ -146,22 +146,67 @@ pub fn evaluate(input: EvalInput<'_>, index: IndexKind, radius_m: f64) -> Result
             merged
         })
         .collect();
+    let rankings: Vec<Vec<(usize, f32)>> =
+        results.iter().map(|ms| ms.iter().map(|m| (m.entry, m.distance)).collect()).collect();
+    let ranked = RankedInput {
+        map_places: map.places(),
+        query_poses: input.query_poses,
+        query_offsets: input.query_offsets,
+        rankings: &rankings,
+        bytes_per_entry: map.bytes_per_entry(),
+    };
+    evaluate_ranked(ranked, radius_m)
+}
+
+/// Rankings made elsewhere (a method that is not a distance between vectors, as ScanContext's
+/// shortlist and column-shift distance): per query, map entries nearest first with their
+/// distances.
+#[derive(Debug, Clone, Copy)]
+pub struct RankedInput<'a> {
+    /// The map's places, by entry.
+    pub map_places: &'a [Place],
+    /// Where each query frame was recorded (ground truth).
+    pub query_poses: &'a [Pose],
+    /// Per query, its (lateral m, rotational °) offset from the map pass, when known.
+    pub query_offsets: Option<&'a [(f64, f64)]>,
+    /// Per query, (entry, distance), nearest first (up to [`RETRIEVED`] are scored).
+    pub rankings: &'a [Vec<(usize, f32)>],
+    /// Bytes of storage per map entry, for the report.
+    pub bytes_per_entry: usize,
+}
+
+/// Score rankings as [`evaluate`] does: correct within `radius_m` (x–y).
+pub fn evaluate_ranked(input: RankedInput<'_>, radius_m: f64) -> Result<Evaluation, Error> {
+    let places = input.map_places;
+    let fits = input.rankings.len() == input.query_poses.len()
+        && input.query_offsets.is_none_or(|o| o.len() == input.query_poses.len())
+        && input.rankings.iter().flatten().all(|&(e, d)| e < places.len() && !d.is_nan());
+    if !fits {
+        return Err(Error::Index(mmplace_index::IndexError::Descriptor(format!(
+            "{} rankings for {} queries over {} map entries (offsets: {:?}), or an entry out of the map or a NaN distance",
+            input.rankings.len(),
+            input.query_poses.len(),
+            places.len(),
+            input.query_offsets.map(<[_]>::len)
+        ))));
+    }
+    let n = input.query_poses.len();
     let mut outcomes = Vec::with_capacity(n);
     let mut without_positive = 0;
     let (mut correct_xy, mut wrong_xy, mut wrong_links) = (Vec::new(), Vec::new(), Vec::new());
     let mut top1 = Vec::with_capacity(n);
-    for (k, (query, matches)) in input.query_poses.iter().zip(&results).enumerate() {
+    for (k, (query, matches)) in input.query_poses.iter().zip(input.rankings).enumerate() {
         let q = [query.x_m, query.y_m];
         let ranked: Vec<([f64; 2], f32)> =
-            matches.iter().filter_map(|m| map.place(m.entry).map(|p| ([p.pose.x_m, p.pose.y_m], m.distance))).collect();
+            matches.iter().take(RETRIEVED).map(|&(e, d)| ([places[e].pose.x_m, places[e].pose.y_m], d)).collect();
         let mut o = QueryOutcome::from_ranking(q, &ranked, radius_m);
         if let Some(off) = input.query_offsets {
             o.lateral_m = off.get(k).map(|o| o.0);
             o.rotation_deg = off.get(k).map(|o| o.1);
         }
-        without_positive += usize::from(!map.places().iter().any(|p| p.pose.distance_m(query) <= radius_m));
-        if let Some(m) = matches.first() {
-            top1.push((m.entry, o.top1_correct()));
+        without_positive += usize::from(!places.iter().any(|p| p.pose.distance_m(query) <= radius_m));
+        if let Some(&(entry, _)) = matches.first() {
+            top1.push((entry, o.top1_correct()));
         }
         if o.top1_correct() {
             correct_xy.push((q[0], q[1]));
@@ -175,9 +220,9 @@ pub fn evaluate(input: EvalInput<'_>, index: IndexKind, radius_m: f64) -> Result
     }
     Ok(Evaluation {
         report: report(&outcomes, without_positive),
-        map_entries: map.len(),
-        bytes_per_entry: map.bytes_per_entry(),
-        map_xy: map.places().iter().map(|p| (p.pose.x_m, p.pose.y_m)).collect(),
+        map_entries: places.len(),
+        bytes_per_entry: input.bytes_per_entry,
+        map_xy: places.iter().map(|p| (p.pose.x_m, p.pose.y_m)).collect(),
         correct_xy,
         wrong_xy,
         wrong_links,
@@ -220,6 +265,27 @@ mod tests {
         // Sizes that do not fit the variant count are refused.
         assert!(run(2, &query[..3]).is_err());
         assert!(run(0, &[]).is_err());
+    }
+
+    #[test]
+    fn rankings_made_elsewhere_are_scored_and_checked() {
+        use super::{RankedInput, evaluate_ranked};
+        let places: Vec<Place> = (0..3)
+            .map(|i| Place { pose: Pose::new(20.0 * i as f64, 0.0, 0.0), frame: i, sequence: "s".into() })
+            .collect();
+        // Query 0 at place 1: right at rank 2; query 1 at place 2: right at rank 1.
+        let poses = [Pose::new(21.0, 0.0, 0.0), Pose::new(40.0, 1.0, 0.0)];
+        let rankings = vec![vec![(0, 0.1), (1, 0.2)], vec![(2, 0.05), (0, 0.3)]];
+        fn input<'a>(places: &'a [Place], poses: &'a [Pose], r: &'a [Vec<(usize, f32)>]) -> RankedInput<'a> {
+            RankedInput { map_places: places, query_poses: poses, query_offsets: None, rankings: r, bytes_per_entry: 4800 }
+        }
+        let ev = evaluate_ranked(input(&places, &poses, &rankings), 3.0).unwrap();
+        assert_eq!(ev.report.recall[0].1, 0.5);
+        assert_eq!(ev.report.recall[1].1, 1.0);
+        assert_eq!(ev.bytes_per_entry, 4800);
+        assert!(evaluate_ranked(input(&places, &poses, &[vec![(3, 0.1)], vec![]]), 3.0).is_err(), "entry out of the map");
+        assert!(evaluate_ranked(input(&places, &poses, &[vec![(0, f32::NAN)], vec![]]), 3.0).is_err(), "NaN distance");
+        assert!(evaluate_ranked(input(&places, &poses, &rankings[..1]), 3.0).is_err(), "one ranking for two queries");
     }
 
     #[test]

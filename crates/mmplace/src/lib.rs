@@ -58,7 +58,7 @@ mod source;
 mod stitch;
 
 pub use error::Error;
-pub use eval::{EvalInput, Evaluation, Hubness, RETRIEVED, evaluate};
+pub use eval::{EvalInput, Evaluation, Hubness, RETRIEVED, RankedInput, evaluate, evaluate_ranked};
 pub use map::{IndexKind, MapBuilder, Matcher, PlaceMatch, PosePrior, encoder_recorded, map_encoder};
 pub use pipeline::{Clock, Embedder, FrameOutput, Pipeline, PipelineOptions, StageTimings};
 pub use progress::{Event, quiet};

@@ -13,6 +13,7 @@ use crate::commands::eval::{Describer, EvalSettings, IndexArg, MethodArg, evalua
 use crate::commands::simulate::generate_dataset;
 use crate::commands::stitched::{PanoramaDescriber, StitchArg, Subsets, evaluate_stitched, has_turntable};
 use crate::output::write_bytes;
+use crate::clouds::PointCloudArgs;
 use crate::pipeline::{Source, load_encoder};
 
 /// Dataset seed of the demo. The shipped model was trained on the `standard` benchmark with
@@ -72,10 +73,11 @@ pub fn run(args: DemoArgs) -> Result<()> {
         radius_m: 3.0,
         out: args.out.clone(),
         save_descriptors: false,
+        cloud: PointCloudArgs::default(),
     };
     // Next to the encoder, the yardstick: a descriptor that learns nothing, on the same
     // sequences (its pictures in a folder of their own).
-    let (yardstick, _) = Describer::load(MethodArg::PooledLog, None)?;
+    let (yardstick, _) = Describer::load(MethodArg::PooledLog, None, None)?;
     let yardstick_settings = EvalSettings { out: args.out.join("pooled-log"), ..settings.clone() };
     std::fs::create_dir_all(&yardstick_settings.out)
         .with_context(|| format!("cannot create {}", yardstick_settings.out.display()))?;

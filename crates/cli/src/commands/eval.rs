@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
-use mmplace::{EvalInput, Place, Pose, evaluate};
+use mmplace::{EvalInput, Place, Pose, RankedInput, evaluate, evaluate_ranked};
 use mmplace_dataset::{Sequence, open_sequence, test_sequences};
 use mmplace_eval::{Report, TableRow, markdown_table};
 use mmplace_model::Encoder;
@@ -15,6 +15,8 @@ use mmplace_viz::{Scatter, Segments, Series, line_plot_png, top_down_png};
 use rayon::prelude::*;
 use serde::Serialize;
 
+use crate::clouds::{PointCloudArgs, SequencePoints};
+use crate::commands::compare::{Described, PointCloudMethod, describe_clouds, load_pc_image_encoder};
 use crate::commands::stitched::{BlendArg, PanoramaDescriber, StitchArg, evaluate_stitched, has_turntable};
 use crate::output::{write_bytes, write_npy_f32};
 use crate::pipeline::{Source, bar, embed_all, input_size, load_encoder, model_inputs};
@@ -23,7 +25,8 @@ use crate::pipeline::{Source, bar, embed_all, input_size, load_encoder, model_in
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum MethodArg {
-    /// The encoder (--model, or the shipped one).
+    /// The encoder (--model, or the shipped one): mmPlace.
+    #[value(alias = "mmplace")]
     Encoder,
     /// No learning: ln(1 + h / median) averaged in 4 × 8 blocks over 64 angle × the first 512
     /// range bins, mean removed, L2-normalised.
@@ -32,7 +35,18 @@ pub enum MethodArg {
     PooledLogMean,
     /// No learning: the same pooling of the encoder's linear input (÷ max).
     PooledLinear,
+    /// Point cloud: ScanContext (occupancy, 20 rings × 60 sectors, ring-key shortlist of 20,
+    /// column-shift distance). Needs the raw captures.
+    Scancontext,
+    /// Point cloud: M2DP, 192-d, L2. Needs the raw captures.
+    M2dp,
+    /// Point-cloud image: the accumulated cloud as occupancy on the heatmap's grid through a
+    /// spatial encoder trained on such images (--pc-image-model, or the shipped one). Needs
+    /// the raw captures.
+    PcImage,
 }
+
+
 
 /// A descriptor method, ready to describe frames.
 #[derive(Debug)]
@@ -41,11 +55,13 @@ pub enum Describer {
     Encoder(Encoder),
     /// A descriptor that learns nothing.
     Pooled(PooledDescriptor),
+    /// A method on point clouds.
+    PointCloud(PointCloudMethod),
 }
 
 impl Describer {
     /// The method `method` asks for (`model` for the encoder), with its label.
-    pub fn load(method: MethodArg, model: Option<&Path>) -> Result<(Self, String)> {
+    pub fn load(method: MethodArg, model: Option<&Path>, pc_image_model: Option<&Path>) -> Result<(Self, String)> {
         let pooled =
             |scale, name: &str| (Describer::Pooled(PooledDescriptor::new(scale)), format!("{name} (no learning)"));
         Ok(match method {
@@ -56,29 +72,39 @@ impl Describer {
             MethodArg::PooledLog => pooled(PooledScale::LogOverMedian, "pooled-log"),
             MethodArg::PooledLogMean => pooled(PooledScale::LogOverMean, "pooled-log-mean"),
             MethodArg::PooledLinear => pooled(PooledScale::Linear, "pooled-linear"),
+            MethodArg::Scancontext => (Describer::PointCloud(PointCloudMethod::ScanContext), "ScanContext".into()),
+            MethodArg::M2dp => (Describer::PointCloud(PointCloudMethod::M2dp), "M2DP".into()),
+            MethodArg::PcImage => {
+                let (encoder, label) = load_pc_image_encoder(pc_image_model)?;
+                (Describer::PointCloud(PointCloudMethod::PcImage(encoder)), format!("pc-image ({label})"))
+            }
         })
     }
 
     /// The model input size (angle, range) it takes.
     pub fn input_size(&self) -> (usize, usize) {
         match self {
-            Describer::Encoder(e) => input_size(e),
+            Describer::Encoder(e) | Describer::PointCloud(PointCloudMethod::PcImage(e)) => input_size(e),
             Describer::Pooled(p) => (p.angle_bins, p.range_bins),
+            Describer::PointCloud(_) => (0, 0),
         }
     }
 
     /// Descriptor length.
     pub fn dim(&self) -> usize {
         match self {
-            Describer::Encoder(e) => e.contract().descriptor_dim,
+            Describer::Encoder(e) | Describer::PointCloud(PointCloudMethod::PcImage(e)) => e.contract().descriptor_dim,
             Describer::Pooled(p) => p.dim(),
+            Describer::PointCloud(PointCloudMethod::M2dp) => mmplace_baselines::m2dp::DIM,
+            Describer::PointCloud(PointCloudMethod::ScanContext) => 20 * 60,
         }
     }
 
     /// Descriptors of `inputs`, end to end.
     pub fn describe_all(&self, inputs: &[Vec<f32>], what: &str) -> Result<Vec<f32>> {
         match self {
-            Describer::Encoder(e) => embed_all(e, inputs, what),
+            Describer::Encoder(e) | Describer::PointCloud(PointCloudMethod::PcImage(e)) => embed_all(e, inputs, what),
+            Describer::PointCloud(_) => bail!("{what}: this method describes point clouds, not model inputs"),
             Describer::Pooled(p) => {
                 let pb = bar(inputs.len(), what.to_string());
                 let out = inputs
@@ -164,6 +190,18 @@ pub struct EvalArgs {
     /// own heading differs between passes, and the panorama's anchor turns with it.
     #[arg(long, default_value_t = 0.0)]
     pub rotation_search: f64,
+    /// The paper's `table_compare_if`: every method (mmPlace, the descriptor that learns
+    /// nothing, ScanContext, M2DP, pc-image, and ScanContext on OpenRadar's range–Doppler
+    /// detections) on the same queries, with the paper's figures and each method's time per
+    /// frame. Needs the raw captures (`mmplace dataset --raw`).
+    #[arg(long, conflicts_with_all = ["stitch", "method"])]
+    pub compare: bool,
+    /// Encoder of the pc-image method (ONNX, trained with `mmplace train --input pc-image`)
+    /// [default: the shipped one].
+    #[arg(long)]
+    pub pc_image_model: Option<PathBuf>,
+    #[command(flatten)]
+    pub cloud: PointCloudArgs,
 }
 
 /// How to evaluate: what `mmplace eval` and `mmplace demo` share.
@@ -181,6 +219,8 @@ pub struct EvalSettings {
     pub out: PathBuf,
     /// Write descriptors and positions as .npy.
     pub save_descriptors: bool,
+    /// How the point-cloud methods make their clouds.
+    pub cloud: PointCloudArgs,
 }
 
 /// One sequence's evaluation.
@@ -202,20 +242,47 @@ pub struct SequenceResult {
 
 /// Evaluate one sequence with `method`; also writes its pictures under `settings.out`.
 pub fn evaluate_sequence(seq: &Sequence, method: &Describer, settings: &EvalSettings) -> Result<SequenceResult> {
+    evaluate_sequence_with(seq, method, settings, None)
+}
+
+/// [`evaluate_sequence`] with the sequence's point clouds already made (for the point-cloud
+/// methods; made here when `None`).
+pub fn evaluate_sequence_with(
+    seq: &Sequence,
+    method: &Describer,
+    settings: &EvalSettings,
+    points: Option<&SequencePoints>,
+) -> Result<SequenceResult> {
     let split = seq.test_split(settings.map_fraction);
     if split.database.is_empty() || split.queries.is_empty() {
         bail!("{}: {} map and {} query frames", seq.name, split.database.len(), split.queries.len());
     }
-    let db_inputs = model_inputs(seq, &split.database, method.input_size(), settings.source)?;
-    let db = method.describe_all(&db_inputs, &format!("{} map", seq.name))?;
-    drop(db_inputs);
-    let q_inputs = model_inputs(seq, &split.queries, method.input_size(), settings.source)?;
-    let queries = method.describe_all(&q_inputs, &format!("{} queries", seq.name))?;
-    drop(q_inputs);
+    let made;
+    let points = match (method, points) {
+        (Describer::PointCloud(_), None) => {
+            made = SequencePoints::of_sequence(seq, &settings.cloud)?;
+            Some(&made)
+        }
+        (_, p) => p,
+    };
+    let (db, queries, rankings) = match (method, points) {
+        (Describer::PointCloud(pc), Some(points)) => match describe_clouds(pc, points, &split, &seq.name)? {
+            Described::Vectors { map, queries } => (map, queries, None),
+            Described::Ranked(r) => (Vec::new(), Vec::new(), Some(r)),
+        },
+        _ => {
+            let db_inputs = model_inputs(seq, &split.database, method.input_size(), settings.source)?;
+            let db = method.describe_all(&db_inputs, &format!("{} map", seq.name))?;
+            drop(db_inputs);
+            let q_inputs = model_inputs(seq, &split.queries, method.input_size(), settings.source)?;
+            let queries = method.describe_all(&q_inputs, &format!("{} queries", seq.name))?;
+            (db, queries, None)
+        }
+    };
 
     let dim = method.dim();
     let out = &settings.out;
-    if settings.save_descriptors {
+    if settings.save_descriptors && rankings.is_none() {
         let xy = |ids: &[usize]| -> Vec<f32> {
             ids.iter().flat_map(|&i| [seq.frames[i].pose.x_m as f32, seq.frames[i].pose.y_m as f32]).collect()
         };
@@ -232,16 +299,30 @@ pub fn evaluate_sequence(seq: &Sequence, method: &Describer, settings: &EvalSett
         .collect();
     let query_poses: Vec<Pose> = split.queries.iter().map(|&i| seq.frames[i].pose).collect();
     let offsets = seq.offsets().map(|all| split.queries.iter().map(|&i| all[i]).collect::<Vec<_>>());
-    let input = EvalInput {
-        dim,
-        map_descriptors: &db,
-        map_places: &map_places,
-        query_descriptors: &queries,
-        query_poses: &query_poses,
-        query_offsets: offsets.as_deref(),
-        query_variants: 1,
+    let ev = match &rankings {
+        Some(rankings) => {
+            let input = RankedInput {
+                map_places: &map_places,
+                query_poses: &query_poses,
+                query_offsets: offsets.as_deref(),
+                rankings,
+                bytes_per_entry: dim * 4,
+            };
+            evaluate_ranked(input, settings.radius_m)?
+        }
+        None => {
+            let input = EvalInput {
+                dim,
+                map_descriptors: &db,
+                map_places: &map_places,
+                query_descriptors: &queries,
+                query_poses: &query_poses,
+                query_offsets: offsets.as_deref(),
+                query_variants: 1,
+            };
+            evaluate(input, settings.index, settings.radius_m)?
+        }
     };
-    let ev = evaluate(input, settings.index, settings.radius_m)?;
     let rep = &ev.report;
 
     // Pictures: PR curve and the trajectory with wrong matches.
@@ -318,7 +399,10 @@ pub fn hub_table(results: &[SequenceResult]) -> String {
 
 /// Run `mmplace eval`.
 pub fn run(args: EvalArgs) -> Result<()> {
-    let (method, label) = Describer::load(args.method, args.model.as_deref())?;
+    if args.compare {
+        return crate::commands::compare::run(&args);
+    }
+    let (method, label) = Describer::load(args.method, args.model.as_deref(), args.pc_image_model.as_deref())?;
     let sequences = chosen_sequences(&args.dataset, args.sequences.as_deref())?;
     if sequences.is_empty() {
         bail!("no sequences to evaluate in {}", args.dataset.display());
@@ -331,6 +415,7 @@ pub fn run(args: EvalArgs) -> Result<()> {
         radius_m: args.radius,
         out: args.out.clone(),
         save_descriptors: args.save_descriptors,
+        cloud: args.cloud.clone(),
     };
     if !args.stitch.is_empty() {
         return run_stitched(&args, &method, &label, &sequences, &settings);

@@ -1,8 +1,10 @@
 pub mod bench;
+pub mod compare;
 pub mod demo;
 pub mod eval;
 pub mod heatmap;
 pub mod map;
+pub mod pointcloud;
 pub mod preview;
 pub mod radar_config;
 pub mod simulate;

@@ -9,6 +9,7 @@ use mmplace_dataset::{Sequence, open_sequence};
 use mmplace_model::onnx_writer::{Architecture, InputScale, encoder_onnx};
 use mmplace_train::{Augment, Event, Frames, HeldOut, TrainConfig, TrainState, TrainingSet, run_epoch};
 
+use crate::clouds::{PointCloudArgs, SequencePoints};
 use crate::output::write_bytes;
 use crate::pipeline::{Source, bar, model_inputs};
 
@@ -114,12 +115,42 @@ pub struct TrainArgs {
     /// Sequences of `--held-out-dataset` (comma-separated); selection is their mean recall@1.
     #[arg(long, requires = "held_out_dataset", value_delimiter = ',')]
     held_out_sequences: Vec<usize>,
+    /// What the encoder reads: the heatmaps, or the point-cloud image of the raw captures (the
+    /// `pc-image` baseline of `mmplace eval`; needs the datasets made with `--raw`).
+    #[arg(long, value_enum, default_value_t = TrainInput::Heatmap)]
+    input: TrainInput,
+    #[command(flatten)]
+    cloud: PointCloudArgs,
     /// Checkpoint file (default: OUT with `.ckpt`); an existing one is resumed.
     #[arg(long)]
     checkpoint: Option<PathBuf>,
     /// Start afresh even if the checkpoint exists (it is overwritten).
     #[arg(long)]
     restart: bool,
+}
+
+/// What the encoder is trained on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum TrainInput {
+    /// The range–azimuth heatmaps.
+    Heatmap,
+    /// The accumulated CFAR point cloud drawn as occupancy on the heatmap's grid.
+    PcImage,
+}
+
+/// Where one sequence's model inputs come from.
+enum Inputs {
+    Heatmaps,
+    PcImages(Box<SequencePoints>),
+}
+
+impl Inputs {
+    fn of(seq: &Sequence, args: &TrainArgs) -> Result<Self> {
+        Ok(match args.input {
+            TrainInput::Heatmap => Inputs::Heatmaps,
+            TrainInput::PcImage => Inputs::PcImages(Box::new(SequencePoints::of_sequence(seq, &args.cloud)?)),
+        })
+    }
 }
 
 /// Per-block pools from the command line.
@@ -143,8 +174,12 @@ fn parse_pools(s: &str) -> Result<Pools, String> {
 }
 
 /// Frames `indices` of `seq` as model inputs, with their positions.
-fn load_frames(seq: &Sequence, indices: &[usize], arch: &Architecture) -> Result<Frames> {
-    let inputs = model_inputs(seq, indices, (arch.angle_bins, arch.range_bins), Source::Heatmaps)?;
+fn load_frames(seq: &Sequence, indices: &[usize], arch: &Architecture, from: &Inputs) -> Result<Frames> {
+    let size = (arch.angle_bins, arch.range_bins);
+    let inputs = match from {
+        Inputs::Heatmaps => model_inputs(seq, indices, size, Source::Heatmaps)?,
+        Inputs::PcImages(points) => points.images(indices, size)?,
+    };
     let positions = indices.iter().map(|&i| [seq.frames[i].pose.x_m, seq.frames[i].pose.y_m]).collect();
     Ok(Frames { positions, inputs })
 }
@@ -167,10 +202,11 @@ fn held_out_worlds(args: &TrainArgs, arch: &Architecture) -> Result<Vec<HeldOut>
             args.frame_stride,
             if args.frame_stride == 1 { "" } else { "s" }
         );
+        let from = Inputs::of(&seq, args)?;
         out.push(HeldOut {
             name: seq.name.clone(),
-            database: load_frames(&seq, &every(&split.database), arch)?,
-            queries: load_frames(&seq, &every(&split.queries), arch)?,
+            database: load_frames(&seq, &every(&split.database), arch, &from)?,
+            queries: load_frames(&seq, &every(&split.queries), arch, &from)?,
         });
     }
     Ok(out)
@@ -256,10 +292,11 @@ pub fn run(args: TrainArgs) -> Result<()> {
         args.frame_stride,
         if args.frame_stride == 1 { "" } else { "s" }
     );
+    let from = Inputs::of(&seq, &args)?;
     let data = TrainingSet {
-        database: load_frames(&seq, &every(&split.database), &arch)?,
-        train_queries: load_frames(&seq, &every(&split.queries), &arch)?,
-        validation_queries: load_frames(&seq, &every(&split.validation), &arch)?,
+        database: load_frames(&seq, &every(&split.database), &arch, &from)?,
+        train_queries: load_frames(&seq, &every(&split.queries), &arch, &from)?,
+        validation_queries: load_frames(&seq, &every(&split.validation), &arch, &from)?,
         held_out: held_out_worlds(&args, &arch)?,
     };
 
