@@ -26,6 +26,7 @@ for target in "$host" wasm32-unknown-unknown wasm32-wasip1; do
   forbid mmplace-core "$target" "${heavy[@]}" wasm-bindgen js-sys web-sys
   forbid mmplace-viz "$target" "${heavy[@]}"
   forbid mmplace-sim "$target" "${heavy[@]}" wasm-bindgen js-sys web-sys
+  forbid mmplace-baselines "$target" "${heavy[@]}" wasm-bindgen js-sys web-sys
   forbid mmplace-model "$target" clap rayon indicatif burn tokio wasm-bindgen-futures
   forbid mmplace-index "$target" "${heavy[@]}" wasm-bindgen js-sys web-sys
   forbid mmplace-eval "$target" "${heavy[@]}" wasm-bindgen js-sys web-sys
@@ -39,7 +40,7 @@ done
 forbid mmplace-wasm wasm32-unknown-unknown clap rayon indicatif burn tokio
 
 # No file system, threads, processes or clocks in the pure crates' sources (tests may use them).
-for crate in core sim index eval mmplace; do
+for crate in core baselines sim index eval mmplace; do
   if grep -rnE 'std::(fs|thread|process|time::(Instant|SystemTime))|File::(open|create)' crates/$crate/src; then
     echo "check-deps: mmplace-$crate must stay pure (values in, values out): the lines above touch the OS" >&2
     status=1

@@ -5,14 +5,14 @@
 #   descriptors within 1e-5, squared distances within 1e-5 (latencies differ);
 # - `stream --stitch` on a simulated turntable capture: the same panoramas (frames, azimuths,
 #   descriptors within 1e-5);
-# - `heatmap`: the same .npy heatmaps within 1e-5; `index build` and `query`: the same matches
+# - `heatmap`: the same .npy heatmaps within 1e-5; `pointcloud`: the same CFAR points; `index build` and `query`: the same matches
 #   as native, and a map built by either, queried by the other with its own frames, gives each
 #   frame its own entry and pose;
 # - bad input: a wrong --format, garbage, a truncated frame, an empty and a closed pipe, a
 #   missing or unreachable map: a clear error or a counted frame, never a trap;
 # - an endless stream: 10 000 UART frames (garbage and cut frames among them) through a pipe, the
 #   counters the generator expects, and linear memory no larger than after 1 000 frames;
-# - the pure crates' own tests (core, index, the facade) built for wasm32-wasip1 and run under
+# - the pure crates' own tests (core, baselines, index, the facade) built for wasm32-wasip1 and run under
 #   wasmtime (CARGO_TARGET_WASM32_WASIP1_RUNNER=scripts/wasi-test-runner.sh).
 # Usage: bash scripts/test-wasi.sh [PATH/TO/native/mmplace]
 set -euo pipefail
@@ -110,6 +110,19 @@ for f in names:
     worst = max(abs(x - y) for x, y in zip(a, b))
     assert peak > 0 and worst <= 1e-5 * peak, f"{f}: heatmaps differ by {worst} (peak {peak})"
 print(f"test-wasi: heatmap: {len(names)} frames {sn}, the same under wasmtime as native within 1e-5")
+PY
+
+# pointcloud: the CFAR detections of every frame, native and in the module (each frame its own
+# cloud: the fixture has no odometry).
+"$native" pointcloud --capture "$fixtures/paper_targets.bin" --radar-config "$fixtures/paper_targets.cfg" --out "$work/points-native.csv" 2> /dev/null
+wasi "$work/mmplace.cwasm" pointcloud --capture fixtures/paper_targets.bin --radar-config fixtures/paper_targets.cfg --out work/points-wasi.csv 2> /dev/null
+python3 - "$work/points-native.csv" "$work/points-wasi.csv" <<'PY'
+import csv, sys
+native, wasi = ([[float(v) for v in r] for r in list(csv.reader(open(f)))[1:]] for f in sys.argv[1:3])
+assert len(native) == len(wasi) > 0, f"{len(native)} points native, {len(wasi)} under wasmtime"
+for a, b in zip(native, wasi):
+    assert a[0] == b[0] and max(abs(x - y) for x, y in zip(a[1:], b[1:])) <= 1e-3, (a, b)
+print(f"test-wasi: pointcloud: {len(native)} points over {len({r[0] for r in native})} frames, the same under wasmtime as native")
 PY
 
 # index build + query, crossed: a map from either, queried by the other with the map's own frames.
@@ -218,5 +231,5 @@ PY
 CARGO_TARGET_WASM32_WASIP1_RUSTFLAGS="$CARGO_TARGET_WASM32_WASIP1_RUSTFLAGS -C target-feature=+relaxed-simd" \
 CARGO_TARGET_WASM32_WASIP1_RUNNER="$PWD/scripts/wasi-test-runner.sh" \
   cargo test --locked --profile wasm --target wasm32-wasip1 --target-dir "$CARGO_TARGET_DIR/relaxed-simd" \
-  -p mmplace-core -p mmplace-index -p mmplace
+  -p mmplace-core -p mmplace-baselines -p mmplace-index -p mmplace
 echo "test-wasi: all passed"

@@ -23,7 +23,7 @@ cargo test --workspace --locked
 step "wasm builds (browser and WASI) of the portable crates"
 # Type-checked for both targets; the browser package is built and run in chromium below.
 for target in wasm32-unknown-unknown wasm32-wasip1; do
-  cargo check --locked -p mmplace-core -p mmplace-viz -p mmplace-sim -p mmplace-model -p mmplace-index \
+  cargo check --locked -p mmplace-core -p mmplace-baselines -p mmplace-viz -p mmplace-sim -p mmplace-model -p mmplace-index \
     -p mmplace-eval -p mmplace-dataset -p mmplace --target "$target"
 done
 # The browser package's own code, lints included (its browser tests exist only for wasm).

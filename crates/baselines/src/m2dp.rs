@@ -6,9 +6,9 @@
 //!    azimuth in the outer loop; each plane's normal n = (cos e·cos a, cos e·sin a, sin e), its
 //!    axes px = e_x − (e_x·n)·n and py = n × px, **not normalised** (as the reference);
 //! 3. each projected point (p·px, p·py) in polar coordinates, binned into 16 equal θ bins over
-//!    [−π, π] and 8 ρ bins with edges (k/8·√ρmax)², ρmax the largest point norm (last edge
-//!    + 0.001): a bin is the first edge above the value, else the last; cell ρ·16 + θ;
-//!    counts ÷ points;
+//!    [−π, π] and 8 ρ bins with edges (k/8·√ρmax)², ρmax the largest point norm (the last
+//!    edge raised by 0.001): a bin is the first edge above the value, else the last; cell
+//!    ρ·16 + θ; counts ÷ points;
 //! 4. the 64 × 128 matrix's first singular vectors, [u₁ (64); v₁ (128)]: 192-d, compared by L2.
 //!
 //! The reference leaves two signs to its libraries: each principal axis's (MATLAB's `pca`

@@ -27,7 +27,12 @@ impl PcImageGrid {
     /// column are not in the image.
     pub fn render(&self, points: &[Point], out: &mut Vec<f32>) -> Result<(), BaselineError> {
         let (a, r) = (self.angle_bins, self.range_bins);
-        if a == 0 || r == 0 || !self.range_spacing_m.is_finite() || self.range_spacing_m <= 0.0 || a.saturating_mul(r) > 1 << 24 {
+        if a == 0
+            || r == 0
+            || !self.range_spacing_m.is_finite()
+            || self.range_spacing_m <= 0.0
+            || a.saturating_mul(r) > 1 << 24
+        {
             return Err(BaselineError::Parameters { method: "pc-image", message: format!("{self:?}") });
         }
         check_finite(points)?;

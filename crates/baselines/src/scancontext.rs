@@ -44,11 +44,7 @@ impl ScanContextParams {
             && self.search_ratio.is_finite()
             && (0.0..=1.0).contains(&self.search_ratio)
             && self.candidates > 0;
-        if ok {
-            Ok(())
-        } else {
-            Err(BaselineError::Parameters { method: "ScanContext", message: format!("{self:?}") })
-        }
+        if ok { Ok(()) } else { Err(BaselineError::Parameters { method: "ScanContext", message: format!("{self:?}") }) }
     }
 }
 

@@ -22,7 +22,11 @@ fn polar(r: f64, deg: f64) -> Point {
 /// whole sectors moves every point by whole sectors and no point sits on a bin edge.
 fn sector_scene(seed: u64, n: usize) -> Vec<(f64, f64)> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    (0..n).map(|_| (rng.random_range(1.3..49.0), rng.random_range(0..60) as f64 * 6.0 + 3.0 + rng.random_range(-2.0..2.0))).collect()
+    (0..n)
+        .map(|_| {
+            (rng.random_range(1.3..49.0), rng.random_range(0..60) as f64 * 6.0 + 3.0 + rng.random_range(-2.0..2.0))
+        })
+        .collect()
 }
 
 #[test]
@@ -127,7 +131,8 @@ fn pc_image_puts_a_point_in_its_heatmap_cell() {
     let grid = PcImageGrid { angle_bins: 32, range_bins: 512, range_spacing_m: 0.05 };
     let mut img = Vec::new();
     // sin θ = 0.25 → row 16 − 0.25·16 = 12; 10 m → column 200. Behind the radar: dropped.
-    grid.render(&[polar(10.0, 0.25f64.asin().to_degrees()), point(-3.0, 1.0), polar(40.0, 0.0)], &mut img).expect("render");
+    grid.render(&[polar(10.0, 0.25f64.asin().to_degrees()), point(-3.0, 1.0), polar(40.0, 0.0)], &mut img)
+        .expect("render");
     let hot: Vec<usize> = img.iter().enumerate().filter(|p| *p.1 > 0.0).map(|p| p.0).collect();
     assert_eq!(hot, vec![12 * 512 + 200]);
 }

@@ -198,11 +198,7 @@ pub fn accumulated(frames: &[(usize, Pose, &[Point])], at: usize, depth: usize) 
     let (number, pose, _) = frames[at];
     let first = at.saturating_sub(depth - 1);
     let mut out = Vec::new();
-    accumulate(
-        frames[first..=at].iter().filter(|f| number - f.0 < depth).map(|f| (f.1, f.2)),
-        pose,
-        &mut out,
-    );
+    accumulate(frames[first..=at].iter().filter(|f| number - f.0 < depth).map(|f| (f.1, f.2)), pose, &mut out);
     out
 }
 

@@ -11,7 +11,18 @@ use common::{mmplace, ok};
 fn pointcloud_writes_the_same_points_as_csv_and_npy_with_a_picture() {
     let dir = tempfile::tempdir().unwrap();
     let data = dir.path().join("data");
-    ok(&mmplace(&["dataset", "--preset", "mini", "--seed", "7", "--raw", "--sequences", "1", "--out", data.to_str().unwrap()]));
+    ok(&mmplace(&[
+        "dataset",
+        "--preset",
+        "mini",
+        "--seed",
+        "7",
+        "--raw",
+        "--sequences",
+        "1",
+        "--out",
+        data.to_str().unwrap(),
+    ]));
     let raw = data.join("sequence1/raw_data");
     let run = |out: &str, extra: &[&str]| {
         let mut args = vec![
@@ -67,7 +78,18 @@ fn pointcloud_writes_the_same_points_as_csv_and_npy_with_a_picture() {
 fn compare_agrees_with_each_method_alone_and_prints_the_papers_rows() {
     let dir = tempfile::tempdir().unwrap();
     let data = dir.path().join("data");
-    ok(&mmplace(&["dataset", "--preset", "mini", "--seed", "7", "--raw", "--sequences", "1", "--out", data.to_str().unwrap()]));
+    ok(&mmplace(&[
+        "dataset",
+        "--preset",
+        "mini",
+        "--seed",
+        "7",
+        "--raw",
+        "--sequences",
+        "1",
+        "--out",
+        data.to_str().unwrap(),
+    ]));
     let d = data.to_str().unwrap();
     let recall_alone = |method: &str| -> f64 {
         let out = dir.path().join(method);
@@ -79,7 +101,14 @@ fn compare_agrees_with_each_method_alone_and_prints_the_papers_rows() {
     let o = mmplace(&["eval", "--dataset", d, "--sequences", "1", "--compare", "--out", out.to_str().unwrap()]);
     ok(&o);
     let md = String::from_utf8_lossy(&o.stdout);
-    for row in ["**ScanContext**", "**M2DP**", "**pc-image", "*paper: ScanContext*", "*paper: AutoPlace*", "LoGG3D-Net: not implemented"] {
+    for row in [
+        "**ScanContext**",
+        "**M2DP**",
+        "**pc-image",
+        "*paper: ScanContext*",
+        "*paper: AutoPlace*",
+        "LoGG3D-Net: not implemented",
+    ] {
         assert!(md.contains(row), "{row} missing from\n{md}");
     }
     let doc: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("compare.json")).unwrap()).unwrap();
@@ -107,7 +136,17 @@ fn point_cloud_methods_without_raw_captures_say_how_to_get_them() {
     let dir = tempfile::tempdir().unwrap();
     let data = dir.path().join("data");
     ok(&mmplace(&["dataset", "--preset", "mini", "--seed", "7", "--sequences", "1", "--out", data.to_str().unwrap()]));
-    let o = mmplace(&["eval", "--dataset", data.to_str().unwrap(), "--sequences", "1", "--method", "m2dp", "--out", dir.path().join("e").to_str().unwrap()]);
+    let o = mmplace(&[
+        "eval",
+        "--dataset",
+        data.to_str().unwrap(),
+        "--sequences",
+        "1",
+        "--method",
+        "m2dp",
+        "--out",
+        dir.path().join("e").to_str().unwrap(),
+    ]);
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("--raw") && err.contains("adc_data.bin"), "{err}");

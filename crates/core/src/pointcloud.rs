@@ -81,25 +81,55 @@ impl Cfar {
 
     /// The noise floor of every cell of `x` into `floor` (resized).
     pub fn noise_floor(&self, x: &[f32], floor: &mut Vec<f32>) {
-        let n = x.len() as isize;
+        self.noise_floor_with(x, floor, &mut Vec::new());
+    }
+
+    /// [`Self::noise_floor`] with a reused buffer for the running sums.
+    fn noise_floor_with(&self, x: &[f32], floor: &mut Vec<f32>, sums: &mut Vec<f64>) {
+        let n = x.len();
         floor.clear();
         if n == 0 {
             return;
         }
-        let (g, w) = (self.guard as isize, self.noise as isize);
-        let scale = if w == 0 { 0.0 } else { 1.0 / (2 * w) as f32 };
+        let (g, w) = (self.guard, self.noise);
+        let reach = g + w;
+        let scale = if w == 0 { 0.0 } else { 1.0 / (2 * w) as f64 };
+        if n <= 2 * reach {
+            // A line shorter than the kernel wraps around itself: cell by cell.
+            let (n, g, w) = (n as isize, g as isize, w as isize);
+            floor.extend((0..n).map(|i| {
+                let mut s = 0.0f64;
+                for o in g + 1..=g + w {
+                    s += f64::from(x[(i - o).rem_euclid(n) as usize]) + f64::from(x[(i + o).rem_euclid(n) as usize]);
+                }
+                (s * scale) as f32
+            }));
+            return;
+        }
+        // Running sums over the line extended by `reach` cells on each side (wrapping): each
+        // cell's two noise windows are two differences.
+        sums.clear();
+        sums.push(0.0);
+        let mut acc = 0.0f64;
+        for k in 0..n + 2 * reach {
+            acc += f64::from(x[(k + n - reach) % n]);
+            sums.push(acc);
+        }
         floor.extend((0..n).map(|i| {
-            let mut s = 0.0f32;
-            for o in g + 1..=g + w {
-                s += x[(i - o).rem_euclid(n) as usize] + x[(i + o).rem_euclid(n) as usize];
-            }
-            s * scale
+            let c = i + reach;
+            let left = sums[c - g] - sums[c - reach];
+            let right = sums[c + reach + 1] - sums[c + g + 1];
+            ((left + right) * scale) as f32
         }));
     }
 
     /// Whether each cell of `x` is detected, with the floors, into `mask` and `floor`.
     pub fn detect(&self, x: &[f32], floor: &mut Vec<f32>, mask: &mut Vec<bool>) {
-        self.noise_floor(x, floor);
+        self.detect_with(x, floor, mask, &mut Vec::new());
+    }
+
+    fn detect_with(&self, x: &[f32], floor: &mut Vec<f32>, mask: &mut Vec<bool>, sums: &mut Vec<f64>) {
+        self.noise_floor_with(x, floor, sums);
         mask.clear();
         mask.extend(x.iter().zip(floor.iter()).map(|(&v, &f)| v > f + self.lower_bound));
     }
@@ -203,10 +233,18 @@ pub struct PointCloudPlan {
     range_spacing_m: f64,
     velocity_resolution: f64,
     kind: Kind,
-    /// CFAR scratch: one line, its floors and mask.
+    /// CFAR scratch: one line, its floors, mask and running sums; the 2-D pass's masks.
+    scratch: Scratch,
+}
+
+#[derive(Default)]
+struct Scratch {
     line: Vec<f32>,
     floor: Vec<f32>,
     mask: Vec<bool>,
+    sums: Vec<f64>,
+    pass: Vec<bool>,
+    snr_floor: Vec<f32>,
 }
 
 enum Kind {
@@ -245,16 +283,24 @@ impl PointCloudPlan {
         let layout = FrameLayout::new(config).map_err(|e| PointCloudError::Options(e.to_string()))?;
         let o = options;
         let bad = |m: String| Err(PointCloudError::Options(m));
-        if !(o.min_range_m.is_finite() && o.min_range_m >= 0.0) || o.max_range_m.is_some_and(|m| !m.is_finite() || m <= o.min_range_m) {
+        if !(o.min_range_m.is_finite() && o.min_range_m >= 0.0)
+            || o.max_range_m.is_some_and(|m| !m.is_finite() || m <= o.min_range_m)
+        {
             return bad(format!("range limits {} – {:?} m", o.min_range_m, o.max_range_m));
         }
         let v = layout.virtual_antennas();
         if o.angle_bins < v || !o.angle_bins.is_multiple_of(2) || o.angle_bins > 4096 {
-            return bad(format!("{} angle bins: need an even number ≥ the {v} virtual antennas (and ≤ 4096)", o.angle_bins));
+            return bad(format!(
+                "{} angle bins: need an even number ≥ the {v} virtual antennas (and ≤ 4096)",
+                o.angle_bins
+            ));
         }
         for (name, c) in [("range", o.range_cfar), ("Doppler", o.doppler_cfar), ("azimuth", o.azimuth_cfar)] {
             if c.noise == 0 || c.guard + c.noise > 4096 || !c.lower_bound.is_finite() {
-                return bad(format!("{name} CFAR: {} guard, {} noise cells, bound {}: need ≥ 1 noise cell and a finite bound", c.guard, c.noise, c.lower_bound));
+                return bad(format!(
+                    "{name} CFAR: {} guard, {} noise cells, bound {}: need ≥ 1 noise cell and a finite bound",
+                    c.guard, c.noise, c.lower_bound
+                ));
             }
         }
         let nfft = layout.samples().next_power_of_two();
@@ -278,7 +324,10 @@ impl PointCloudPlan {
             }
             Detection::RangeDoppler => {
                 // The same array checks as the heatmap's (a uniform λ/2 virtual array).
-                HeatmapPlan::new(config, &HeatmapOptions { angle_bins: o.angle_bins, range_bins, ..HeatmapOptions::default() })?;
+                HeatmapPlan::new(
+                    config,
+                    &HeatmapOptions { angle_bins: o.angle_bins, range_bins, ..HeatmapOptions::default() },
+                )?;
                 let loops = layout.loops();
                 let mut planner = FftPlanner::<f32>::new();
                 let range_fft = planner.plan_fft_forward(nfft);
@@ -312,9 +361,7 @@ impl PointCloudPlan {
             range_spacing_m: spacing,
             velocity_resolution: config.velocity_resolution_m_per_s(),
             kind,
-            line: Vec::new(),
-            floor: Vec::new(),
-            mask: Vec::new(),
+            scratch: Scratch::default(),
         })
     }
 
@@ -351,12 +398,11 @@ impl PointCloudPlan {
                 let axes = plan.axes().clone();
                 detect_2d(
                     log,
-                    a,
-                    r,
+                    (a, r),
                     self.options.azimuth_cfar,
                     self.options.range_cfar,
                     false,
-                    (&mut self.line, &mut self.floor, &mut self.mask),
+                    &mut self.scratch,
                     &mut |row, col, snr| {
                         let range = axes.range_m[col];
                         if range < self.options.min_range_m {
@@ -364,7 +410,12 @@ impl PointCloudPlan {
                         }
                         let s = axes.azimuth_sin[row].clamp(-1.0, 1.0);
                         let c = (1.0 - s * s).sqrt();
-                        out.push(Point { x_m: (range * c) as f32, y_m: (range * s) as f32, velocity_m_per_s: 0.0, snr });
+                        out.push(Point {
+                            x_m: (range * c) as f32,
+                            y_m: (range * s) as f32,
+                            velocity_m_per_s: 0.0,
+                            snr,
+                        });
                     },
                 );
             }
@@ -374,12 +425,11 @@ impl PointCloudPlan {
                 let mut cells = Vec::new();
                 detect_2d(
                     &rd.det,
-                    r,
-                    loops,
+                    (r, loops),
                     self.options.range_cfar,
                     self.options.doppler_cfar,
                     true,
-                    (&mut self.line, &mut self.floor, &mut self.mask),
+                    &mut self.scratch,
                     &mut |range_bin, doppler_bin, snr| cells.push((range_bin, doppler_bin, snr)),
                 );
                 cells.sort_by_key(|c| (c.0, c.1));
@@ -388,10 +438,16 @@ impl PointCloudPlan {
                     if range < self.options.min_range_m {
                         continue;
                     }
-                    let s = rd.sin_theta(&self.layout, range_bin, doppler_bin, r, self.options.angle_estimator).clamp(-1.0, 1.0);
+                    let s = rd
+                        .sin_theta(&self.layout, range_bin, doppler_bin, r, self.options.angle_estimator)
+                        .clamp(-1.0, 1.0);
                     let c = (1.0 - s * s).sqrt();
                     // Doppler bins are not shifted: bin k ≥ L/2 is the negative speed k − L.
-                    let k = if doppler_bin >= loops.div_ceil(2) { doppler_bin as f64 - loops as f64 } else { doppler_bin as f64 };
+                    let k = if doppler_bin >= loops.div_ceil(2) {
+                        doppler_bin as f64 - loops as f64
+                    } else {
+                        doppler_bin as f64
+                    };
                     out.push(Point {
                         x_m: (range * c) as f32,
                         y_m: (range * s) as f32,
@@ -419,20 +475,22 @@ fn hamming(m: usize) -> Vec<f32> {
 /// (OpenRadar's SNR): the first CFAR's when `snr_along_rows`, else the second's.
 fn detect_2d(
     map: &[f32],
-    rows: usize,
-    cols: usize,
+    (rows, cols): (usize, usize),
     along_rows: Cfar,
     along_cols: Cfar,
     snr_along_rows: bool,
-    (line, floor, mask): (&mut Vec<f32>, &mut Vec<f32>, &mut Vec<bool>),
+    scratch: &mut Scratch,
     found: &mut dyn FnMut(usize, usize, f32),
 ) {
-    let mut pass = vec![false; rows * cols];
-    let mut snr_floor = vec![0.0f32; rows * cols];
+    let Scratch { line, floor, mask, sums, pass, snr_floor } = scratch;
+    pass.clear();
+    pass.resize(rows * cols, false);
+    snr_floor.clear();
+    snr_floor.resize(rows * cols, 0.0);
     for c in 0..cols {
         line.clear();
         line.extend((0..rows).map(|r| map[r * cols + c]));
-        along_rows.detect(line, floor, mask);
+        along_rows.detect_with(line, floor, mask, sums);
         for (r, &m) in mask.iter().enumerate() {
             pass[r * cols + c] = m;
             if snr_along_rows {
@@ -442,7 +500,7 @@ fn detect_2d(
     }
     for r in 0..rows {
         let row = &map[r * cols..(r + 1) * cols];
-        along_cols.detect(row, floor, mask);
+        along_cols.detect_with(row, floor, mask, sums);
         for c in 0..cols {
             pass[r * cols + c] &= mask[c];
             if !snr_along_rows {
@@ -473,7 +531,8 @@ fn detect_2d(
 impl RangeDoppler {
     /// Range FFTs of every chirp, Doppler FFTs over the loops, the detection matrix.
     fn spectra(&mut self, layout: &FrameLayout, frame: &RawFrame, range_bins: usize, clutter_removal: bool) {
-        let (n, rx, v, loops, nfft) = (layout.samples(), layout.rx(), layout.virtual_antennas(), layout.loops(), self.nfft);
+        let (n, rx, v, loops, nfft) =
+            (layout.samples(), layout.rx(), layout.virtual_antennas(), layout.loops(), self.nfft);
         self.cube.fill(Complex32::default());
         for lp in 0..loops {
             for slot in 0..layout.chirps_per_loop() {
@@ -514,7 +573,14 @@ impl RangeDoppler {
     }
 
     /// sin θ of the detection at (range bin, Doppler bin).
-    fn sin_theta(&mut self, layout: &FrameLayout, range_bin: usize, doppler_bin: usize, range_bins: usize, estimator: AngleEstimator) -> f64 {
+    fn sin_theta(
+        &mut self,
+        layout: &FrameLayout,
+        range_bin: usize,
+        doppler_bin: usize,
+        range_bins: usize,
+        estimator: AngleEstimator,
+    ) -> f64 {
         let (v, loops) = (layout.virtual_antennas(), layout.loops());
         let x: Vec<Complex32> =
             (0..v).map(|ant| self.doppler[(ant * range_bins + range_bin) * loops + doppler_bin]).collect();
@@ -525,7 +591,11 @@ impl RangeDoppler {
                 line.fill(Complex32::default());
                 line[..v].copy_from_slice(&x);
                 self.angle_fft.process_with_scratch(line, &mut self.scratch);
-                let k = line.iter().enumerate().max_by(|p, q| p.1.norm_sqr().total_cmp(&q.1.norm_sqr())).map_or(0, |(k, _)| k);
+                let k = line
+                    .iter()
+                    .enumerate()
+                    .max_by(|p, q| p.1.norm_sqr().total_cmp(&q.1.norm_sqr()))
+                    .map_or(0, |(k, _)| k);
                 let k = if k >= a / 2 { k as f64 - a as f64 } else { k as f64 };
                 -2.0 * k / a as f64
             }

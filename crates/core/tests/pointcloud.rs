@@ -27,6 +27,23 @@ fn cfar_floor_is_the_mean_of_the_noise_cells_beyond_the_guard_wrapping() {
 }
 
 #[test]
+fn cfar_floor_matches_a_naive_wrapped_sum_on_long_lines() {
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let normal = Normal::new(0.0f32, 3.0).expect("normal");
+    for n in [41usize, 42, 64, 1024] {
+        let x: Vec<f32> = (0..n).map(|_| normal.sample(&mut rng)).collect();
+        let cfar = Cfar { guard: 4, noise: 16, lower_bound: 1.5 };
+        let mut floor = Vec::new();
+        cfar.noise_floor(&x, &mut floor);
+        for (i, &f) in floor.iter().enumerate() {
+            let at = |o: isize| f64::from(x[(i as isize + o).rem_euclid(n as isize) as usize]);
+            let want: f64 = (5..=20).map(|o| at(-o) + at(o)).sum::<f64>() / 32.0;
+            assert!((f64::from(f) - want).abs() < 1e-5, "n {n}, cell {i}: {f} vs {want}");
+        }
+    }
+}
+
+#[test]
 fn cfar_detects_a_spike_and_not_a_flat_floor() {
     let mut x = vec![3.0f32; 64];
     x[20] = 7.0;

@@ -277,13 +277,22 @@ mod tests {
         let poses = [Pose::new(21.0, 0.0, 0.0), Pose::new(40.0, 1.0, 0.0)];
         let rankings = vec![vec![(0, 0.1), (1, 0.2)], vec![(2, 0.05), (0, 0.3)]];
         fn input<'a>(places: &'a [Place], poses: &'a [Pose], r: &'a [Vec<(usize, f32)>]) -> RankedInput<'a> {
-            RankedInput { map_places: places, query_poses: poses, query_offsets: None, rankings: r, bytes_per_entry: 4800 }
+            RankedInput {
+                map_places: places,
+                query_poses: poses,
+                query_offsets: None,
+                rankings: r,
+                bytes_per_entry: 4800,
+            }
         }
         let ev = evaluate_ranked(input(&places, &poses, &rankings), 3.0).unwrap();
         assert_eq!(ev.report.recall[0].1, 0.5);
         assert_eq!(ev.report.recall[1].1, 1.0);
         assert_eq!(ev.bytes_per_entry, 4800);
-        assert!(evaluate_ranked(input(&places, &poses, &[vec![(3, 0.1)], vec![]]), 3.0).is_err(), "entry out of the map");
+        assert!(
+            evaluate_ranked(input(&places, &poses, &[vec![(3, 0.1)], vec![]]), 3.0).is_err(),
+            "entry out of the map"
+        );
         assert!(evaluate_ranked(input(&places, &poses, &[vec![(0, f32::NAN)], vec![]]), 3.0).is_err(), "NaN distance");
         assert!(evaluate_ranked(input(&places, &poses, &rankings[..1]), 3.0).is_err(), "one ranking for two queries");
     }

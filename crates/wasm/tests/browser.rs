@@ -279,3 +279,64 @@ fn bad_input_arrives_as_exceptions_with_a_kind() {
     // After all of that the module still works.
     assert_eq!(config().frame_bytes(), golden().frame_bytes);
 }
+
+/// The point-cloud baselines' pure code in the page's engine: CFAR finds an analytic point
+/// target where it is, ScanContext is blind to a turn by whole sectors and M2DP to any turn and
+/// move of the cloud.
+#[wasm_bindgen_test]
+fn point_clouds_and_their_descriptors_run_in_the_browser() {
+    use mmplace_baselines::m2dp::m2dp;
+    use mmplace_baselines::scancontext::{ScanContext, ScanContextParams};
+    use mmplace_core::pointcloud::{Point, PointCloudOptions, PointCloudPlan};
+    use mmplace_core::{Complex, FrameLayout, RawFrame};
+
+    // A 12.3 m, +20° target of 200 codes on every chirp, no noise.
+    let cfg = mmplace_core::RadarConfig { loops_per_frame: 2, ..mmplace_core::RadarConfig::awr1642_paper() };
+    let layout = FrameLayout::new(&cfg).expect("layout");
+    let mut frame = RawFrame::zeroed(&layout);
+    let (range, az) = (12.3f64, 20f64.to_radians());
+    let fb = 2.0 * cfg.slope_hz_per_s * range / 299_792_458.0;
+    for lp in 0..layout.loops() {
+        for slot in 0..layout.chirps_per_loop() {
+            for rx in 0..layout.rx() {
+                let v = layout.virtual_antenna(slot, rx) as f64;
+                for n in 0..layout.samples() {
+                    let ph = 2.0 * std::f64::consts::PI * fb * n as f64 / cfg.sample_rate_hz
+                        - std::f64::consts::PI * v * az.sin();
+                    let z = Complex::new((200.0 * ph.cos()).round() as i16, (200.0 * ph.sin()).round() as i16);
+                    frame.set_sample(&layout, lp, slot, rx, n, z);
+                }
+            }
+        }
+    }
+    let mut plan = PointCloudPlan::new(&cfg, &PointCloudOptions::default()).expect("plan");
+    let mut points = Vec::new();
+    plan.compute(&frame, &mut points).expect("points");
+    let best = points.iter().max_by(|a, b| a.snr.total_cmp(&b.snr)).expect("a point");
+    assert!((f64::from(best.range_m()) - range).abs() < 0.05, "{best:?}");
+    assert!((f64::from(best.azimuth_rad()) - az).abs() < 2f64.to_radians(), "{best:?}");
+
+    let polar = |r: f64, deg: f64| {
+        let t = deg.to_radians();
+        Point { x_m: (r * t.cos()) as f32, y_m: (r * t.sin()) as f32, velocity_m_per_s: 0.0, snr: 1.0 }
+    };
+    // Points at sector centres ± 2° (6° sectors), so a turn by whole sectors moves whole bins.
+    let scene: Vec<(f64, f64)> = (0..120)
+        .map(|i| (1.5 + (i * 37 % 47) as f64, (i * 13 % 60) as f64 * 6.0 + 3.0 + ((i % 5) as f64 - 2.0) * 0.8))
+        .collect();
+    let params = ScanContextParams::new(50.0);
+    let a = ScanContext::new(&scene.iter().map(|&(r, d)| polar(r, d)).collect::<Vec<_>>(), &params).expect("sc");
+    let b = ScanContext::new(&scene.iter().map(|&(r, d)| polar(r, d + 42.0)).collect::<Vec<_>>(), &params).expect("sc");
+    let (d, shift) = b.distance(&a, params.search_ratio).expect("distance");
+    assert!(d.abs() < 1e-6 && shift == 7, "distance {d}, shift {shift}");
+
+    let cloud: Vec<Point> = scene.iter().map(|&(r, d)| polar(r, d * 0.3 - 40.0)).collect();
+    let (s, c) = 71f32.to_radians().sin_cos();
+    let moved: Vec<Point> = cloud
+        .iter()
+        .map(|p| Point { x_m: p.x_m * c - p.y_m * s + 3.0, y_m: p.x_m * s + p.y_m * c - 8.0, ..*p })
+        .collect();
+    let (d0, d1) = (m2dp(&cloud).expect("m2dp"), m2dp(&moved).expect("m2dp"));
+    let l2 = d0.iter().zip(&d1).map(|(x, y)| (x - y).powi(2)).sum::<f32>().sqrt();
+    assert!(l2 < 2e-3, "M2DP moved by {l2}");
+}

@@ -19,7 +19,9 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::clouds::{DetectionArg, PointCloudArgs, SequencePoints, accumulated, capture_config};
-use crate::commands::eval::{Describer, EvalArgs, EvalSettings, MethodArg, SequenceResult, chosen_sequences, evaluate_sequence_with};
+use crate::commands::eval::{
+    Describer, EvalArgs, EvalSettings, MethodArg, SequenceResult, chosen_sequences, evaluate_sequence_with,
+};
 use crate::output::write_bytes;
 use crate::radar_input::open_capture;
 
@@ -59,7 +61,10 @@ pub fn load_pc_image_encoder(path: Option<&Path>) -> Result<(Encoder, String)> {
             let e = Encoder::from_onnx_bytes(&bytes).with_context(|| format!("model {}", path.display()))?;
             Ok((e, path.file_name().map_or_else(|| path.display().to_string(), |n| n.to_string_lossy().into())))
         }
-        None => Ok((Encoder::from_onnx_bytes(PC_IMAGE_MODEL).context("the shipped pc-image model")?, "mmplace-pc-image.onnx".into())),
+        None => Ok((
+            Encoder::from_onnx_bytes(PC_IMAGE_MODEL).context("the shipped pc-image model")?,
+            "mmplace-pc-image.onnx".into(),
+        )),
     }
 }
 
@@ -78,7 +83,12 @@ fn scancontext_params(max_range_m: f64) -> ScanContextParams {
 }
 
 /// Describe (or rank) a sequence's map and query frames with a point-cloud method.
-pub fn describe_clouds(method: &PointCloudMethod, points: &SequencePoints, split: &Split, name: &str) -> Result<Described> {
+pub fn describe_clouds(
+    method: &PointCloudMethod,
+    points: &SequencePoints,
+    split: &Split,
+    name: &str,
+) -> Result<Described> {
     let clouds = |ids: &[usize]| -> Vec<&[Point]> { ids.iter().map(|&i| &points.accumulated[i][..]).collect() };
     Ok(match method {
         PointCloudMethod::ScanContext => {
@@ -101,7 +111,8 @@ pub fn describe_clouds(method: &PointCloudMethod, points: &SequencePoints, split
         }
         PointCloudMethod::PcImage(encoder) => {
             let size = crate::pipeline::input_size(encoder);
-            let map = crate::pipeline::embed_all(encoder, &points.images(&split.database, size)?, &format!("{name} map"))?;
+            let map =
+                crate::pipeline::embed_all(encoder, &points.images(&split.database, size)?, &format!("{name} map"))?;
             let queries =
                 crate::pipeline::embed_all(encoder, &points.images(&split.queries, size)?, &format!("{name} queries"))?;
             Described::Vectors { map, queries }
@@ -120,32 +131,62 @@ struct PaperRow {
 const PAPER: [PaperRow; 6] = [
     PaperRow {
         method: "M2DP",
-        per_sequence: [([52.60, 62.77, 67.14], 0.714), ([40.16, 49.03, 53.59], 0.596), ([30.39, 41.78, 47.38], 0.471), ([45.40, 57.68, 63.74], 0.677)],
+        per_sequence: [
+            ([52.60, 62.77, 67.14], 0.714),
+            ([40.16, 49.03, 53.59], 0.596),
+            ([30.39, 41.78, 47.38], 0.471),
+            ([45.40, 57.68, 63.74], 0.677),
+        ],
         mean_recall_at_1: 42.13,
     },
     PaperRow {
         method: "LoGG3D",
-        per_sequence: [([56.59, 70.14, 74.80], 0.772), ([53.36, 69.55, 75.38], 0.723), ([38.71, 54.89, 62.29], 0.568), ([46.49, 67.16, 71.85], 0.681)],
+        per_sequence: [
+            ([56.59, 70.14, 74.80], 0.772),
+            ([53.36, 69.55, 75.38], 0.723),
+            ([38.71, 54.89, 62.29], 0.568),
+            ([46.49, 67.16, 71.85], 0.681),
+        ],
         mean_recall_at_1: 48.78,
     },
     PaperRow {
         method: "ScanContext",
-        per_sequence: [([51.46, 59.80, 64.12], 0.679), ([47.98, 56.85, 61.07], 0.653), ([43.61, 54.00, 59.37], 0.609), ([53.13, 57.91, 59.86], 0.737)],
+        per_sequence: [
+            ([51.46, 59.80, 64.12], 0.679),
+            ([47.98, 56.85, 61.07], 0.653),
+            ([43.61, 54.00, 59.37], 0.609),
+            ([53.13, 57.91, 59.86], 0.737),
+        ],
         mean_recall_at_1: 49.04,
     },
     PaperRow {
         method: "Kidnapped",
-        per_sequence: [([43.78, 51.37, 55.35], 0.696), ([39.98, 49.44, 53.75], 0.614), ([35.24, 46.74, 52.30], 0.552), ([50.03, 62.09, 66.51], 0.720)],
+        per_sequence: [
+            ([43.78, 51.37, 55.35], 0.696),
+            ([39.98, 49.44, 53.75], 0.614),
+            ([35.24, 46.74, 52.30], 0.552),
+            ([50.03, 62.09, 66.51], 0.720),
+        ],
         mean_recall_at_1: 42.25,
     },
     PaperRow {
         method: "AutoPlace",
-        per_sequence: [([58.40, 63.59, 65.72], 0.781), ([59.01, 65.47, 68.65], 0.753), ([53.69, 62.71, 67.47], 0.705), ([58.74, 64.63, 67.51], 0.764)],
+        per_sequence: [
+            ([58.40, 63.59, 65.72], 0.781),
+            ([59.01, 65.47, 68.65], 0.753),
+            ([53.69, 62.71, 67.47], 0.705),
+            ([58.74, 64.63, 67.51], 0.764),
+        ],
         mean_recall_at_1: 57.46,
     },
     PaperRow {
         method: "mmPlace",
-        per_sequence: [([88.47, 89.15, 89.27], 0.941), ([88.60, 90.40, 90.98], 0.943), ([88.16, 89.42, 89.90], 0.940), ([88.34, 89.38, 89.48], 0.941)],
+        per_sequence: [
+            ([88.47, 89.15, 89.27], 0.941),
+            ([88.60, 90.40, 90.98], 0.943),
+            ([88.16, 89.42, 89.90], 0.940),
+            ([88.34, 89.38, 89.48], 0.941),
+        ],
         mean_recall_at_1: 88.39,
     },
 ];
@@ -198,13 +239,62 @@ pub fn run(args: &EvalArgs) -> Result<()> {
     std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
     let load = |m: MethodArg| Describer::load(m, args.model.as_deref(), args.pc_image_model.as_deref()).map(|d| d.0);
     let arms = vec![
-        Arm { name: "mmPlace (shipped encoder)", input: "IF heatmap", paper: &["mmPlace"], describer: load(MethodArg::Encoder)?, detection: None, slug: "mmplace" },
-        Arm { name: "pooled-log (learns nothing)", input: "IF heatmap", paper: &[], describer: load(MethodArg::PooledLog)?, detection: None, slug: "pooled-log" },
-        Arm { name: "ScanContext", input: "point cloud", paper: &["ScanContext"], describer: load(MethodArg::Scancontext)?, detection: Some(DetectionArg::RangeAzimuth), slug: "scancontext" },
-        Arm { name: "M2DP", input: "point cloud", paper: &["M2DP"], describer: load(MethodArg::M2dp)?, detection: Some(DetectionArg::RangeAzimuth), slug: "m2dp" },
-        Arm { name: "ScanContext, range–Doppler detections", input: "point cloud", paper: &[], describer: load(MethodArg::Scancontext)?, detection: Some(DetectionArg::RangeDoppler), slug: "scancontext-rd" },
-        Arm { name: "M2DP, range–Doppler detections", input: "point cloud", paper: &[], describer: load(MethodArg::M2dp)?, detection: Some(DetectionArg::RangeDoppler), slug: "m2dp-rd" },
-        Arm { name: "pc-image (spatial encoder on the point-cloud image)", input: "point-cloud image", paper: &["Kidnapped", "AutoPlace"], describer: load(MethodArg::PcImage)?, detection: Some(DetectionArg::RangeAzimuth), slug: "pc-image" },
+        Arm {
+            name: "mmPlace (shipped encoder)",
+            input: "IF heatmap",
+            paper: &["mmPlace"],
+            describer: load(MethodArg::Encoder)?,
+            detection: None,
+            slug: "mmplace",
+        },
+        Arm {
+            name: "pooled-log (learns nothing)",
+            input: "IF heatmap",
+            paper: &[],
+            describer: load(MethodArg::PooledLog)?,
+            detection: None,
+            slug: "pooled-log",
+        },
+        Arm {
+            name: "ScanContext",
+            input: "point cloud",
+            paper: &["ScanContext"],
+            describer: load(MethodArg::Scancontext)?,
+            detection: Some(DetectionArg::RangeAzimuth),
+            slug: "scancontext",
+        },
+        Arm {
+            name: "M2DP",
+            input: "point cloud",
+            paper: &["M2DP"],
+            describer: load(MethodArg::M2dp)?,
+            detection: Some(DetectionArg::RangeAzimuth),
+            slug: "m2dp",
+        },
+        Arm {
+            name: "ScanContext, range–Doppler detections",
+            input: "point cloud",
+            paper: &[],
+            describer: load(MethodArg::Scancontext)?,
+            detection: Some(DetectionArg::RangeDoppler),
+            slug: "scancontext-rd",
+        },
+        Arm {
+            name: "M2DP, range–Doppler detections",
+            input: "point cloud",
+            paper: &[],
+            describer: load(MethodArg::M2dp)?,
+            detection: Some(DetectionArg::RangeDoppler),
+            slug: "m2dp-rd",
+        },
+        Arm {
+            name: "pc-image (spatial encoder on the point-cloud image)",
+            input: "point-cloud image",
+            paper: &["Kidnapped", "AutoPlace"],
+            describer: load(MethodArg::PcImage)?,
+            detection: Some(DetectionArg::RangeAzimuth),
+            slug: "pc-image",
+        },
     ];
     let settings_for = |slug: &str, detection: Option<DetectionArg>| EvalSettings {
         index: args.index.kind(args.compact_dims),
@@ -222,7 +312,8 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         let mut points: Vec<(DetectionArg, SequencePoints)> = Vec::new();
         for (k, arm) in arms.iter().enumerate() {
             let settings = settings_for(arm.slug, arm.detection);
-            std::fs::create_dir_all(&settings.out).with_context(|| format!("cannot create {}", settings.out.display()))?;
+            std::fs::create_dir_all(&settings.out)
+                .with_context(|| format!("cannot create {}", settings.out.display()))?;
             let shared = match arm.detection {
                 Some(d) => {
                     if !points.iter().any(|p| p.0 == d) {
@@ -259,7 +350,10 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         "methods": out,
     });
     write_bytes(&args.out.join("compare.json"), serde_json::to_string_pretty(&doc)?.as_bytes())?;
-    eprintln!("wrote {}/compare.md, compare.json, the *_compare_pr.png pictures and each method's pictures in its folder", args.out.display());
+    eprintln!(
+        "wrote {}/compare.md, compare.json, the *_compare_pr.png pictures and each method's pictures in its folder",
+        args.out.display()
+    );
     Ok(())
 }
 
@@ -281,7 +375,8 @@ fn compare_pr_picture(name: &str, arms: &[Arm], results: &[Vec<SequenceResult>],
         .enumerate()
         .map(|(i, (label, pts))| Series { points: pts, label, colour: COLOURS[i % COLOURS.len()] })
         .collect();
-    let png = line_plot_png(&format!("{name}: precision–recall of every method"), "recall", "precision", &series, 1000, 700)?;
+    let png =
+        line_plot_png(&format!("{name}: precision–recall of every method"), "recall", "precision", &series, 1000, 700)?;
     write_bytes(&out.join(format!("{name}_compare_pr.png")), &png)
 }
 
@@ -289,7 +384,12 @@ fn compare_pr_picture(name: &str, arms: &[Arm], results: &[Vec<SequenceResult>],
 fn cpu_name() -> String {
     std::fs::read_to_string("/proc/cpuinfo")
         .ok()
-        .and_then(|t| t.lines().find(|l| l.starts_with("model name")).and_then(|l| l.split(':').nth(1)).map(|s| s.trim().to_string()))
+        .and_then(|t| {
+            t.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split(':').nth(1))
+                .map(|s| s.trim().to_string())
+        })
         .unwrap_or_else(|| "unknown CPU".into())
 }
 
@@ -353,7 +453,10 @@ fn time_method(seq: &Sequence, arm: &Arm, settings: &EvalSettings) -> Result<Tim
             }
             // A map of the sequence's size from the timed descriptors, repeated.
             for k in 0..map_places {
-                map.add(&descriptors[k % descriptors.len()], Place { pose: mmplace::Pose::new(k as f64, 0.0, 0.0), frame: k as u32, sequence: String::new() })?;
+                map.add(
+                    &descriptors[k % descriptors.len()],
+                    Place { pose: mmplace::Pose::new(k as f64, 0.0, 0.0), frame: k as u32, sequence: String::new() },
+                )?;
             }
             for d in &descriptors {
                 let t = Instant::now();
@@ -389,7 +492,11 @@ fn time_method(seq: &Sequence, arm: &Arm, settings: &EvalSettings) -> Result<Tim
                     PointCloudMethod::M2dp => vectors.push(m2dp_or_zero(&cloud)?),
                     PointCloudMethod::PcImage(e) => {
                         let (a, r) = crate::pipeline::input_size(e);
-                        let grid = mmplace_baselines::pc_image::PcImageGrid { angle_bins: a, range_bins: r, range_spacing_m: spacing };
+                        let grid = mmplace_baselines::pc_image::PcImageGrid {
+                            angle_bins: a,
+                            range_bins: r,
+                            range_spacing_m: spacing,
+                        };
                         let mut img = Vec::new();
                         grid.render(&cloud, &mut img)?;
                         vectors.push(e.embed(&img)?);
@@ -411,7 +518,14 @@ fn time_method(seq: &Sequence, arm: &Arm, settings: &EvalSettings) -> Result<Tim
             } else if let Some(first) = vectors.first() {
                 let mut map = MapIndex::new(first.len())?;
                 for k in 0..map_places {
-                    map.add(&vectors[k % vectors.len()], Place { pose: mmplace::Pose::new(k as f64, 0.0, 0.0), frame: k as u32, sequence: String::new() })?;
+                    map.add(
+                        &vectors[k % vectors.len()],
+                        Place {
+                            pose: mmplace::Pose::new(k as f64, 0.0, 0.0),
+                            frame: k as u32,
+                            sequence: String::new(),
+                        },
+                    )?;
                 }
                 for d in &vectors {
                     let t = Instant::now();
@@ -452,7 +566,13 @@ fn markdown(args: &EvalArgs, arms: &[Arm], results: &[ArmResult], sequences: &[u
         md.push_str(&format!("| {} | **{}** |", r.input, r.name));
         for s in &r.sequences {
             let rec = &s.report.recall;
-            md.push_str(&format!(" {:.1}/{:.1}/{:.1} | {:.3} |", pct(rec[0].1), pct(rec[1].1), pct(rec[2].1), s.report.max_f1));
+            md.push_str(&format!(
+                " {:.1}/{:.1}/{:.1} | {:.3} |",
+                pct(rec[0].1),
+                pct(rec[1].1),
+                pct(rec[2].1),
+                s.report.max_f1
+            ));
         }
         let t = &r.timing;
         md.push_str(&format!(
@@ -469,12 +589,12 @@ fn markdown(args: &EvalArgs, arms: &[Arm], results: &[ArmResult], sequences: &[u
             }
         }
     }
+    md.push_str("| point cloud | LoGG3D-Net: not implemented |\n");
     for p in PAPER.iter().filter(|p| p.method == "LoGG3D") {
         md.push_str(&paper_row(p, sequences));
     }
     md.push_str(
-        "| point cloud | LoGG3D-Net: not implemented |\n\
-         | point-cloud image | AutoPlace's full pipeline (Doppler dynamic-point removal, temporal LSTM, RCS re-ranking): not implemented |\n\
+        "| point-cloud image | AutoPlace's full pipeline (Doppler dynamic-point removal, temporal LSTM, RCS re-ranking): not implemented |\n\
          | point-cloud image | Kidnapped Radar's full pipeline (VGG16, circular padding, NetVLAD): not implemented |\n\n",
     );
     md.push_str(&format!(

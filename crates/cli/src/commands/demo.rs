@@ -9,11 +9,11 @@ use anyhow::{Context, Result};
 use clap::Args;
 use mmplace_sim::dataset;
 
+use crate::clouds::PointCloudArgs;
 use crate::commands::eval::{Describer, EvalSettings, IndexArg, MethodArg, evaluate_sequence, markdown};
 use crate::commands::simulate::generate_dataset;
 use crate::commands::stitched::{PanoramaDescriber, StitchArg, Subsets, evaluate_stitched, has_turntable};
 use crate::output::write_bytes;
-use crate::clouds::PointCloudArgs;
 use crate::pipeline::{Source, load_encoder};
 
 /// Dataset seed of the demo. The shipped model was trained on the `standard` benchmark with

@@ -46,8 +46,6 @@ pub enum MethodArg {
     PcImage,
 }
 
-
-
 /// A descriptor method, ready to describe frames.
 #[derive(Debug)]
 pub enum Describer {

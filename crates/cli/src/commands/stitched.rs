@@ -108,7 +108,9 @@ impl PanoramaDescriber {
             MethodArg::PooledLogMean => pooled(PooledScale::LogOverMean),
             MethodArg::PooledLinear => pooled(PooledScale::Linear),
             MethodArg::Scancontext | MethodArg::M2dp | MethodArg::PcImage => {
-                bail!("--stitch stitches heatmaps: the point-cloud methods have no panorama (use --method encoder or a pooled one)")
+                bail!(
+                    "--stitch stitches heatmaps: the point-cloud methods have no panorama (use --method encoder or a pooled one)"
+                )
             }
         };
         if !(search_deg.is_finite() && (0.0..=180.0).contains(&search_deg)) {
