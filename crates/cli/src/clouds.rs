@@ -239,3 +239,26 @@ impl SequencePoints {
             .collect()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::accumulated;
+    use mmplace_core::Pose;
+    use mmplace_core::pointcloud::Point;
+
+    #[test]
+    fn accumulation_takes_the_frames_within_depth_and_skips_gaps() {
+        let p = |x: f32| [Point { x_m: x, y_m: 0.0, velocity_m_per_s: 0.0, snr: 1.0 }];
+        let clouds = [p(1.0), p(2.0), p(3.0), p(4.0)];
+        let still = Pose::new(0.0, 0.0, 0.0);
+        // Frame numbers 10, 11, 14, 15: with depth 3, frame 15 takes 14 and 15 (11 is 4 before).
+        let frames: Vec<(usize, Pose, &[Point])> =
+            [10, 11, 14, 15].iter().zip(&clouds).map(|(&n, c)| (n, still, &c[..])).collect();
+        let xs = |at: usize| accumulated(&frames, at, 3).iter().map(|q| q.x_m).collect::<Vec<_>>();
+        assert_eq!(xs(3), vec![3.0, 4.0]);
+        assert_eq!(xs(1), vec![1.0, 2.0]);
+        assert_eq!(xs(0), vec![1.0]);
+        // Depth 1: every frame alone.
+        assert_eq!(accumulated(&frames, 2, 1).len(), 1);
+    }
+}

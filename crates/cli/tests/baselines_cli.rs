@@ -150,4 +150,18 @@ fn point_cloud_methods_without_raw_captures_say_how_to_get_them() {
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("--raw") && err.contains("adc_data.bin"), "{err}");
+    let o = mmplace(&[
+        "eval",
+        "--dataset",
+        data.to_str().unwrap(),
+        "--sequences",
+        "1",
+        "--compare",
+        "--out",
+        dir.path().join("c").to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("--compare needs the raw IF captures") && err.contains("--raw"), "{err}");
+    assert!(!dir.path().join("c").exists(), "nothing written before the check");
 }

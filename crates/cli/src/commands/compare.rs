@@ -236,6 +236,16 @@ pub fn run(args: &EvalArgs) -> Result<()> {
     if sequences.is_empty() {
         bail!("no sequences to evaluate in {}", args.dataset.display());
     }
+    // Every point-cloud method reads the raw captures: say so before any work is done.
+    for &n in &sequences {
+        let bin = args.dataset.join(format!("sequence{n}/raw_data/adc_data.bin"));
+        if !bin.exists() {
+            bail!(
+                "--compare needs the raw IF captures of every sequence, and {} is missing (make the dataset with `mmplace dataset --raw`)",
+                bin.display()
+            );
+        }
+    }
     std::fs::create_dir_all(&args.out).with_context(|| format!("cannot create {}", args.out.display()))?;
     let load = |m: MethodArg| Describer::load(m, args.model.as_deref(), args.pc_image_model.as_deref()).map(|d| d.0);
     let arms = vec![
