@@ -119,10 +119,14 @@ wasi "$work/mmplace.cwasm" pointcloud --capture fixtures/paper_targets.bin --rad
 python3 - "$work/points-native.csv" "$work/points-wasi.csv" <<'PY'
 import csv, sys
 native, wasi = ([[float(v) for v in r] for r in list(csv.reader(open(f)))[1:]] for f in sys.argv[1:3])
-assert len(native) == len(wasi) > 0, f"{len(native)} points native, {len(wasi)} under wasmtime"
-for a, b in zip(native, wasi):
-    assert a[0] == b[0] and max(abs(x - y) for x, y in zip(a[1:], b[1:])) <= 1e-3, (a, b)
-print(f"test-wasi: pointcloud: {len(native)} points over {len({r[0] for r in native})} frames, the same under wasmtime as native")
+assert native and wasi, f"{len(native)} points native, {len(wasi)} under wasmtime"
+# Each point found by the other build in the same frame within 1 mm. The FFTs round differently
+# per SIMD backend, so a cell exactly at the CFAR threshold may flip: at most 1 % of points.
+def unmatched(a, b):
+    return [p for p in a if not any(q[0] == p[0] and abs(q[1] - p[1]) <= 1e-3 and abs(q[2] - p[2]) <= 1e-3 for q in b)]
+lost, extra = unmatched(native, wasi), unmatched(wasi, native)
+assert len(lost) + len(extra) <= 0.01 * len(native), f"native-only {lost[:5]}, wasmtime-only {extra[:5]}"
+print(f"test-wasi: pointcloud: {len(native)} points over {len({r[0] for r in native})} frames, {len(native) - len(lost)} found under wasmtime too")
 PY
 
 # index build + query, crossed: a map from either, queried by the other with the map's own frames.

@@ -33,7 +33,13 @@ impl PcImageGrid {
             || self.range_spacing_m <= 0.0
             || a.saturating_mul(r) > 1 << 24
         {
-            return Err(BaselineError::Parameters { method: "pc-image", message: format!("{self:?}") });
+            return Err(BaselineError::Parameters {
+                method: "pc-image",
+                message: format!(
+                    "a {a} × {r} grid of {} m per column: need 1 to 2^24 cells and a positive spacing",
+                    self.range_spacing_m
+                ),
+            });
         }
         check_finite(points)?;
         out.clear();

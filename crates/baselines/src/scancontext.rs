@@ -36,15 +36,21 @@ impl ScanContextParams {
     }
 
     fn check(&self) -> Result<(), BaselineError> {
-        let ok = self.rings > 0
-            && self.sectors > 0
-            && self.rings * self.sectors <= 1 << 20
-            && self.max_radius_m.is_finite()
-            && self.max_radius_m > 0.0
-            && self.search_ratio.is_finite()
-            && (0.0..=1.0).contains(&self.search_ratio)
-            && self.candidates > 0;
-        if ok { Ok(()) } else { Err(BaselineError::Parameters { method: "ScanContext", message: format!("{self:?}") }) }
+        let problem = if self.rings == 0 || self.sectors == 0 || self.rings.saturating_mul(self.sectors) > 1 << 20 {
+            Some(format!("{} rings × {} sectors: need 1 to 2^20 bins", self.rings, self.sectors))
+        } else if !(self.max_radius_m.is_finite() && self.max_radius_m > 0.0) {
+            Some(format!("max radius {} m: need a positive number", self.max_radius_m))
+        } else if !(0.0..=1.0).contains(&self.search_ratio) {
+            Some(format!("search ratio {}: need 0 to 1", self.search_ratio))
+        } else if self.candidates == 0 {
+            Some("0 candidates: need at least 1".into())
+        } else {
+            None
+        };
+        match problem {
+            Some(message) => Err(BaselineError::Parameters { method: "ScanContext", message }),
+            None => Ok(()),
+        }
     }
 }
 

@@ -1,6 +1,7 @@
 //! ScanContext is blind to a rotation by whole sectors, M2DP to any rotation and translation,
 //! and the point-cloud image puts a point where the heatmap grid has it.
 
+use mmplace_baselines::BaselineError;
 use mmplace_baselines::m2dp::{DIM, m2dp};
 use mmplace_baselines::pc_image::PcImageGrid;
 use mmplace_baselines::scancontext::{ScanContext, ScanContextIndex, ScanContextParams};
@@ -122,8 +123,13 @@ fn m2dp_is_unchanged_by_rotation_and_translation() {
 
 #[test]
 fn m2dp_refuses_empty_and_non_finite_clouds() {
-    assert!(m2dp(&[]).is_err());
-    assert!(m2dp(&[point(1.0, 2.0), point(f64::NAN, 0.0)]).is_err());
+    assert!(matches!(m2dp(&[]), Err(BaselineError::Parameters { method: "M2DP", .. })));
+    assert!(matches!(m2dp(&[point(1.0, 2.0), point(f64::NAN, 0.0)]), Err(BaselineError::NotFinite { index: 1, .. })));
+    let bad = ScanContextParams { rings: 0, ..ScanContextParams::new(50.0) };
+    assert!(matches!(
+        ScanContext::new(&[point(1.0, 1.0)], &bad),
+        Err(BaselineError::Parameters { method: "ScanContext", .. })
+    ));
 }
 
 #[test]

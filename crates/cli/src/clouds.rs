@@ -194,11 +194,17 @@ pub fn sequence_clouds(seq: &Sequence, options: &PointCloudOptions) -> Result<Cl
 /// The cloud of entry `at` of `frames` (frame number, radar pose, points) with the up to
 /// `depth − 1` entries before it whose frame numbers are within `depth − 1` of its own, moved
 /// into its coordinates.
+/// Entries with a number not below the frame's own (out of order) do not count, but the frame.
 pub fn accumulated(frames: &[(usize, Pose, &[Point])], at: usize, depth: usize) -> Vec<Point> {
     let (number, pose, _) = frames[at];
-    let first = at.saturating_sub(depth - 1);
+    let first = at.saturating_sub(depth.saturating_sub(1));
     let mut out = Vec::new();
-    accumulate(frames[first..=at].iter().filter(|f| number - f.0 < depth).map(|f| (f.1, f.2)), pose, &mut out);
+    let within = |k: usize, n: usize| first + k == at || number.checked_sub(n).is_some_and(|d| d > 0 && d < depth);
+    accumulate(
+        frames[first..=at].iter().enumerate().filter(|(k, f)| within(*k, f.0)).map(|(_, f)| (f.1, f.2)),
+        pose,
+        &mut out,
+    );
     out
 }
 

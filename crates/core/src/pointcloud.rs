@@ -43,7 +43,8 @@ pub struct Point {
     pub x_m: f32,
     /// Left, m.
     pub y_m: f32,
-    /// Radial speed, m/s (0 on the range–azimuth path, which only sees zero Doppler).
+    /// Radial speed, m/s, positive moving away (the sign of TI's and the simulator's I/Q
+    /// convention; 0 on the range–azimuth path, which only sees zero Doppler).
     pub velocity_m_per_s: f32,
     /// Peak over the range CFAR's noise floor, in the detection map's log2 units.
     pub snr: f32,
@@ -78,8 +79,11 @@ impl Cfar {
     pub const OPENRADAR_DOPPLER: Cfar = Cfar { guard: 4, noise: 16, lower_bound: 1.5 };
     /// OpenRadar's along-range settings.
     pub const OPENRADAR_RANGE: Cfar = Cfar { guard: 4, noise: 16, lower_bound: 2.5 };
+    /// The most guard or noise cells on a side.
+    pub const MAX_CELLS: usize = 4096;
 
     /// The noise floor of every cell of `x` into `floor` (resized).
+    /// Guard and noise counts above [`Cfar::MAX_CELLS`] are taken as that many.
     pub fn noise_floor(&self, x: &[f32], floor: &mut Vec<f32>) {
         self.noise_floor_with(x, floor, &mut Vec::new());
     }
@@ -91,7 +95,7 @@ impl Cfar {
         if n == 0 {
             return;
         }
-        let (g, w) = (self.guard, self.noise);
+        let (g, w) = (self.guard.min(Self::MAX_CELLS), self.noise.min(Self::MAX_CELLS));
         let reach = g + w;
         let scale = if w == 0 { 0.0 } else { 1.0 / (2 * w) as f64 };
         if n <= 2 * reach {
@@ -296,7 +300,7 @@ impl PointCloudPlan {
             ));
         }
         for (name, c) in [("range", o.range_cfar), ("Doppler", o.doppler_cfar), ("azimuth", o.azimuth_cfar)] {
-            if c.noise == 0 || c.guard + c.noise > 4096 || !c.lower_bound.is_finite() {
+            if c.noise == 0 || c.guard > Cfar::MAX_CELLS || c.noise > Cfar::MAX_CELLS || !c.lower_bound.is_finite() {
                 return bad(format!(
                     "{name} CFAR: {} guard, {} noise cells, bound {}: need ≥ 1 noise cell and a finite bound",
                     c.guard, c.noise, c.lower_bound
@@ -382,7 +386,8 @@ impl PointCloudPlan {
         (self.range_bins - 1) as f64 * self.range_spacing_m
     }
 
-    /// The points of `frame` into `out` (cleared first), nearest range first.
+    /// The points of `frame` into `out` (cleared first): by angle row, then range, on the
+    /// range–azimuth path; by range, then Doppler bin, on the range–Doppler path.
     pub fn compute(&mut self, frame: &RawFrame, out: &mut Vec<Point>) -> Result<(), PointCloudError> {
         if frame.words.len() != self.layout.frame_words() {
             return Err(PointCloudError::FrameSize { got: frame.words.len(), expected: self.layout.frame_words() });

@@ -1,7 +1,9 @@
 //! IF → point cloud: CA-CFAR against hand-computed floors, an analytic point target found at
 //! its range and angle on both detection paths, and a frame of noise alone giving no points.
 
-use mmplace_core::pointcloud::{AngleEstimator, Cfar, Detection, Point, PointCloudOptions, PointCloudPlan, accumulate};
+use mmplace_core::pointcloud::{
+    AngleEstimator, Cfar, Detection, Point, PointCloudError, PointCloudOptions, PointCloudPlan, accumulate,
+};
 use mmplace_core::{Complex, FrameLayout, Pose, RadarConfig, RawFrame};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -66,6 +68,18 @@ fn config(loops: usize) -> RadarConfig {
 /// target at (range m, azimuth rad) of `amplitude` counts — the beat tone of every chirp with
 /// the element phase −π·v·sin θ of virtual antenna v.
 fn frame(cfg: &RadarConfig, target: Option<(f64, f64, f64)>, sigma: f64, seed: u64) -> RawFrame {
+    moving_frame(cfg, target, 0.0, sigma, seed)
+}
+
+/// [`frame`] with the target's phase advancing by `loop_phase` radians from loop to loop (its
+/// Doppler), the same for both transmitters' chirps of a loop.
+fn moving_frame(
+    cfg: &RadarConfig,
+    target: Option<(f64, f64, f64)>,
+    loop_phase: f64,
+    sigma: f64,
+    seed: u64,
+) -> RawFrame {
     let layout = FrameLayout::new(cfg).expect("layout");
     let mut f = RawFrame::zeroed(&layout);
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -79,7 +93,8 @@ fn frame(cfg: &RadarConfig, target: Option<(f64, f64, f64)>, sigma: f64, seed: u
                     if let Some((range, az, amp)) = target {
                         let fb = 2.0 * cfg.slope_hz_per_s * range / C;
                         let ph = 2.0 * std::f64::consts::PI * fb * n as f64 / cfg.sample_rate_hz
-                            - std::f64::consts::PI * v * az.sin();
+                            - std::f64::consts::PI * v * az.sin()
+                            + loop_phase * lp as f64;
                         re += amp * ph.cos();
                         im += amp * ph.sin();
                     }
@@ -131,6 +146,21 @@ fn both_paths_find_an_analytic_point_target_where_it_is() {
 }
 
 #[test]
+fn a_receding_target_has_a_positive_speed_of_its_doppler_bin() {
+    // 8 loops; the phase advancing by 2π/8 per loop is Doppler bin +1, and −2π/8 bin −1.
+    let cfg = config(8);
+    let options = PointCloudOptions { detection: Detection::RangeDoppler, ..PointCloudOptions::default() };
+    for (step, bins) in [(1.0, 1.0), (-1.0, -1.0)] {
+        let f = moving_frame(&cfg, Some((9.0, 0.0, 200.0)), step * 2.0 * std::f64::consts::PI / 8.0, 20.0, 3);
+        let found = points(&cfg, &options, &f);
+        let best = found.iter().max_by(|a, b| a.snr.total_cmp(&b.snr)).expect("a point");
+        let want = bins * cfg.velocity_resolution_m_per_s();
+        assert!((f64::from(best.velocity_m_per_s) - want).abs() < 1e-4, "{best:?}: want {want} m/s");
+        assert!((f64::from(best.range_m()) - 9.0).abs() < 0.05, "{best:?}");
+    }
+}
+
+#[test]
 fn noise_alone_gives_no_points_on_the_range_azimuth_path() {
     let cfg = config(2);
     let mut total = 0;
@@ -147,11 +177,19 @@ fn a_wrong_frame_size_and_bad_options_are_errors() {
     let cfg = config(2);
     let mut plan = PointCloudPlan::new(&cfg, &PointCloudOptions::default()).expect("plan");
     let short = RawFrame { index: 0, words: vec![0; 10] };
-    assert!(plan.compute(&short, &mut Vec::new()).is_err());
-    let bad = PointCloudOptions { angle_bins: 7, ..PointCloudOptions::default() };
-    assert!(PointCloudPlan::new(&cfg, &bad).is_err());
-    let bad = PointCloudOptions { max_range_m: Some(f64::NAN), ..PointCloudOptions::default() };
-    assert!(PointCloudPlan::new(&cfg, &bad).is_err());
+    assert!(matches!(plan.compute(&short, &mut Vec::new()), Err(PointCloudError::FrameSize { got: 10, .. })));
+    let refused = |o: PointCloudOptions, what: &str| match PointCloudPlan::new(&cfg, &o) {
+        Err(PointCloudError::Options(m)) => assert!(m.contains(what), "{m}"),
+        other => panic!("{o:?}: {other:?}"),
+    };
+    refused(PointCloudOptions { angle_bins: 7, ..PointCloudOptions::default() }, "angle bins");
+    refused(PointCloudOptions { max_range_m: Some(f64::NAN), ..PointCloudOptions::default() }, "range limits");
+    let huge = Cfar { guard: usize::MAX, noise: 16, lower_bound: 1.0 };
+    refused(PointCloudOptions { range_cfar: huge, ..PointCloudOptions::default() }, "range CFAR");
+    // The floor itself never overflows on such counts.
+    let mut floor = Vec::new();
+    Cfar { guard: usize::MAX, noise: usize::MAX, lower_bound: 0.0 }.noise_floor(&[1.0, 2.0, 3.0], &mut floor);
+    assert_eq!(floor.len(), 3);
 }
 
 #[test]

@@ -178,19 +178,23 @@ pub struct RankedInput<'a> {
 /// Score rankings as [`evaluate`] does: correct within `radius_m` (x–y).
 pub fn evaluate_ranked(input: RankedInput<'_>, radius_m: f64) -> Result<Evaluation, Error> {
     let places = input.map_places;
-    let fits = input.rankings.len() == input.query_poses.len()
-        && input.query_offsets.is_none_or(|o| o.len() == input.query_poses.len())
-        && input.rankings.iter().flatten().all(|&(e, d)| e < places.len() && !d.is_nan());
-    if !fits {
-        return Err(Error::Index(mmplace_index::IndexError::Descriptor(format!(
-            "{} rankings for {} queries over {} map entries (offsets: {:?}), or an entry out of the map or a NaN distance",
-            input.rankings.len(),
-            input.query_poses.len(),
-            places.len(),
-            input.query_offsets.map(<[_]>::len)
-        ))));
-    }
+    let refuse = |m: String| Err(Error::Index(mmplace_index::IndexError::Descriptor(m)));
     let n = input.query_poses.len();
+    if input.rankings.len() != n || input.query_offsets.is_some_and(|o| o.len() != n) {
+        return refuse(format!(
+            "{} rankings and {:?} offsets for {n} queries",
+            input.rankings.len(),
+            input.query_offsets.map(<[_]>::len)
+        ));
+    }
+    for (q, ranking) in input.rankings.iter().enumerate() {
+        if let Some(&(e, d)) = ranking.iter().find(|&&(e, d)| e >= places.len() || d.is_nan()) {
+            return refuse(format!(
+                "query {q} ranks entry {e} at distance {d}: the map has {} entries and distances must be numbers",
+                places.len()
+            ));
+        }
+    }
     let mut outcomes = Vec::with_capacity(n);
     let mut without_positive = 0;
     let (mut correct_xy, mut wrong_xy, mut wrong_links) = (Vec::new(), Vec::new(), Vec::new());

@@ -320,10 +320,18 @@ fn point_clouds_and_their_descriptors_run_in_the_browser() {
         let t = deg.to_radians();
         Point { x_m: (r * t.cos()) as f32, y_m: (r * t.sin()) as f32, velocity_m_per_s: 0.0, snr: 1.0 }
     };
-    // Points at sector centres ± 2° (6° sectors), so a turn by whole sectors moves whole bins.
-    let scene: Vec<(f64, f64)> = (0..120)
-        .map(|i| (1.5 + (i * 37 % 47) as f64, (i * 13 % 60) as f64 * 6.0 + 3.0 + ((i % 5) as f64 - 2.0) * 0.8))
-        .collect();
+    // Points at sector centres ± 2° (6° sectors), so a turn by whole sectors moves whole bins;
+    // drawn by a small xorshift, so that sectors hold different counts (a uniform sector key
+    // would leave the alignment nothing to find).
+    let mut state = 0x9e37_79b9_7f4a_7c15u64;
+    let mut next = move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let scene: Vec<(f64, f64)> =
+        (0..150).map(|_| (1.3 + 47.0 * next(), (60.0 * next()).floor() * 6.0 + 3.0 + 4.0 * (next() - 0.5))).collect();
     let params = ScanContextParams::new(50.0);
     let a = ScanContext::new(&scene.iter().map(|&(r, d)| polar(r, d)).collect::<Vec<_>>(), &params).expect("sc");
     let b = ScanContext::new(&scene.iter().map(|&(r, d)| polar(r, d + 42.0)).collect::<Vec<_>>(), &params).expect("sc");

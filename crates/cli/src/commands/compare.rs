@@ -225,6 +225,8 @@ struct Timing {
 struct ArmResult {
     name: &'static str,
     input: &'static str,
+    /// The detection map of its point clouds (point-cloud methods).
+    detection: Option<DetectionArg>,
     sequences: Vec<SequenceResult>,
     mean_recall_at_1: f64,
     timing: Timing,
@@ -348,7 +350,14 @@ pub fn run(args: &EvalArgs) -> Result<()> {
         let settings = settings_for(arm.slug, arm.detection);
         let timing = time_method(&first, arm, &settings).with_context(|| format!("timing {}", arm.name))?;
         let mean = seqs.iter().map(|r| r.report.recall[0].1).sum::<f64>() / seqs.len() as f64;
-        out.push(ArmResult { name: arm.name, input: arm.input, sequences: seqs, mean_recall_at_1: mean, timing });
+        out.push(ArmResult {
+            name: arm.name,
+            input: arm.input,
+            detection: arm.detection,
+            sequences: seqs,
+            mean_recall_at_1: mean,
+            timing,
+        });
     }
     let md = markdown(args, &arms, &out, &sequences);
     println!("{md}");

@@ -101,8 +101,9 @@ impl Describer {
     /// Descriptors of `inputs`, end to end.
     pub fn describe_all(&self, inputs: &[Vec<f32>], what: &str) -> Result<Vec<f32>> {
         match self {
-            Describer::Encoder(e) | Describer::PointCloud(PointCloudMethod::PcImage(e)) => embed_all(e, inputs, what),
-            Describer::PointCloud(_) => bail!("{what}: this method describes point clouds, not model inputs"),
+            Describer::Encoder(e) => embed_all(e, inputs, what),
+            // Its inputs are point-cloud images, which only `describe_clouds` makes.
+            Describer::PointCloud(_) => bail!("{what}: this method describes point clouds, not heatmaps"),
             Describer::Pooled(p) => {
                 let pb = bar(inputs.len(), what.to_string());
                 let out = inputs
@@ -189,9 +190,10 @@ pub struct EvalArgs {
     #[arg(long, default_value_t = 0.0)]
     pub rotation_search: f64,
     /// The paper's `table_compare_if`: every method (mmPlace, the descriptor that learns
-    /// nothing, ScanContext, M2DP, pc-image, and ScanContext on OpenRadar's range–Doppler
-    /// detections) on the same queries, with the paper's figures and each method's time per
-    /// frame. Needs the raw captures (`mmplace dataset --raw`).
+    /// nothing, ScanContext, M2DP, pc-image, and ScanContext and M2DP on OpenRadar's
+    /// range–Doppler detections) on the same queries, with the paper's figures and each method's
+    /// time per frame; each arm sets its own --detection. Needs the raw captures (`mmplace
+    /// dataset --raw`).
     #[arg(long, conflicts_with_all = ["stitch", "method"])]
     pub compare: bool,
     /// Encoder of the pc-image method (ONNX, trained with `mmplace train --input pc-image`)
@@ -461,6 +463,11 @@ fn run_stitched(
     sequences: &[usize],
     settings: &EvalSettings,
 ) -> Result<()> {
+    if let Describer::PointCloud(_) = method {
+        bail!(
+            "--stitch stitches heatmaps: the point-cloud methods have no panorama nor a frame-by-frame heatmap arm (use --method encoder or a pooled one)"
+        );
+    }
     let options = mmplace::StitchOptions { blend: args.blend.into(), ..mmplace::StitchOptions::default() };
     let panorama = if args.stitch.iter().any(|&a| a != StitchArg::None) {
         Some(PanoramaDescriber::load(args.method, args.model.as_deref(), &options, args.rotation_search)?)
