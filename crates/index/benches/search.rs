@@ -3,7 +3,8 @@
 //! the earlier default).
 //!
 //! `cargo bench -p mmplace-index --bench search` (set `MMPLACE_BENCH_QUICK=1` to skip 100k).
-//! Prints the median of 5 runs of 50 queries and the spread.
+//! Prints the median of 5 runs of 64 queries and the spread, one query at a time and 16 at
+//! once (each entry read once per batch), with the store's bytes per query over the time.
 
 use std::hint::black_box;
 use std::time::Instant;
@@ -14,14 +15,16 @@ use mmplace_index::{CompactParams, MapIndex, Place, Pose};
 mod support;
 use support::trajectory;
 
-fn time_queries(map: &MapIndex, queries: &[f32], dim: usize) -> (f64, f64, f64) {
+/// ms per query (median, min, max of 5 runs), one query at a time or `batch` at once.
+fn time_queries(map: &MapIndex, queries: &[f32], dim: usize, batch: usize) -> (f64, f64, f64) {
     let mut runs = Vec::new();
+    let n = queries.len() / dim;
     for _ in 0..5 {
         let t = Instant::now();
-        for q in queries.chunks(dim) {
-            black_box(map.search(q, 10).expect("search"));
+        for q in queries.chunks(dim * batch) {
+            black_box(map.search_batch(q, q.len() / dim, 10).expect("search"));
         }
-        runs.push(t.elapsed().as_secs_f64() * 1e3 / (queries.len() / dim) as f64);
+        runs.push(t.elapsed().as_secs_f64() * 1e3 / n as f64);
     }
     runs.sort_by(f64::total_cmp);
     (runs[2], runs[0], runs[4])
@@ -30,9 +33,14 @@ fn time_queries(map: &MapIndex, queries: &[f32], dim: usize) -> (f64, f64, f64) 
 fn main() {
     let quick = std::env::var("MMPLACE_BENCH_QUICK").is_ok();
     let sizes: &[usize] = if quick { &[10_000] } else { &[10_000, 100_000] };
-    println!("| dim | entries | store | bytes/entry | ms/query (median) | spread |");
-    println!("|---|---|---|---|---|---|");
-    for &dim in &[512usize, 2048, 6144] {
+    println!("| dim | entries | store | bytes/entry | queries at once | ms/query (median) | spread | GB/s scanned |");
+    println!("|---|---|---|---|---|---|---|---|");
+    // MMPLACE_BENCH_DIMS=2048 (comma-separated) times those only.
+    let dims: Vec<usize> = std::env::var("MMPLACE_BENCH_DIMS")
+        .ok()
+        .map(|v| v.split(',').filter_map(|d| d.trim().parse().ok()).collect())
+        .unwrap_or_else(|| vec![512, 2048, 6144]);
+    for &dim in &dims {
         for &n in sizes {
             // The compact basis is learned on the first 10k entries; the rest are added to it,
             // as a map that grows while driving.
@@ -52,10 +60,17 @@ fn main() {
                 exact.add(d, p.clone()).expect("add");
                 compact.add(d, p).expect("add");
             }
-            let queries = trajectory(50, dim, 2);
+            let queries = trajectory(64, dim, 2);
             for (name, map) in [("exact", &exact), ("compact", &compact)] {
-                let (median, lo, hi) = time_queries(map, &queries, dim);
-                println!("| {dim} | {n} | {name} | {} | {median:.3} | {lo:.3}–{hi:.3} |", map.bytes_per_entry());
+                for batch in [1usize, 16] {
+                    let (median, lo, hi) = time_queries(map, &queries, dim, batch);
+                    // The store's bytes read once per batch.
+                    let gbs = (n * map.bytes_per_entry()) as f64 / batch as f64 / (median * 1e-3) / 1e9;
+                    println!(
+                        "| {dim} | {n} | {name} | {} | {batch} | {median:.3} | {lo:.3}–{hi:.3} | {gbs:.1} |",
+                        map.bytes_per_entry()
+                    );
+                }
             }
             eprintln!("(learning the compact basis on {learn} × {dim}: {learn_s:.1} s)");
         }

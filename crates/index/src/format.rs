@@ -216,6 +216,7 @@ impl MapIndex {
                     pca: Pca { dim, mean: mean.to_vec(), components: components.to_vec() },
                     low: low.to_vec(),
                     step: step.to_vec(),
+                    energy: Compact::energies(codes, step, &residual),
                     codes: codes.to_vec(),
                     residual,
                 })

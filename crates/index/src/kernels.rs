@@ -106,44 +106,70 @@ pub fn exact_scan(
     }
 }
 
-/// Scan 8-bit PCA codes with the query's f32 projection `y` (asymmetric distance), adding
-/// the dropped residual energy of both sides.
-#[allow(clippy::too_many_arguments)]
+/// A query prepared for scanning 8-bit codes. With t = y − low (the query's PCA projection
+/// from code 0's values) and a = t·step, an entry's asymmetric distance expands into
+/// ‖t − step·c‖² + r_e + r_q = (Σt² + r_q) + (Σ(step·c)² + r_e) − 2·Σ a·c: a constant of the
+/// query, a constant of the entry ([`entry_energy`], kept with the codes) and one dot product
+/// of the codes with `a` — a widening conversion and one multiply-add per code, where the
+/// direct form needs a conversion, two multiplies, a subtraction and an add.
+#[derive(Debug, Clone)]
+pub struct CompactQuery {
+    weights: Vec<f32>,
+    base: f32,
+}
+
+impl CompactQuery {
+    /// Prepare projection `y` (with its dropped residual energy `query_residual`).
+    pub fn new(y: &[f32], low: &[f32], step: &[f32], query_residual: f32) -> Self {
+        let t: Vec<f64> = y.iter().zip(low).map(|(&v, &l)| f64::from(v) - f64::from(l)).collect();
+        let weights = t.iter().zip(step).map(|(&t, &s)| (t * f64::from(s)) as f32).collect();
+        let base = t.iter().map(|t| t * t).sum::<f64>() + f64::from(query_residual);
+        CompactQuery { weights, base: base as f32 }
+    }
+}
+
+/// Σ (step·c)² + residual of one entry: the query-independent part of its distance.
+pub fn entry_energy(codes: &[u8], step: &[f32], residual: f32) -> f32 {
+    (codes.iter().zip(step).map(|(&c, &s)| (f64::from(s) * f64::from(c)).powi(2)).sum::<f64>() + f64::from(residual))
+        as f32
+}
+
+/// Σ c·w over bytes and f32 weights, in independent lanes (vectorised by the compiler).
+#[inline]
+fn dot_u8_f32(c: &[u8], w: &[f32]) -> f32 {
+    const W: usize = 16;
+    let mut acc = [0.0f32; W];
+    let (cc, cw) = (c.chunks_exact(W), w.chunks_exact(W));
+    let tail: f32 = cc.remainder().iter().zip(cw.remainder()).map(|(&x, &y)| f32::from(x) * y).sum();
+    for (x, y) in cc.zip(cw) {
+        for l in 0..W {
+            acc[l] += f32::from(x[l]) * y[l];
+        }
+    }
+    acc.iter().sum::<f32>() + tail
+}
+
+/// Scan 8-bit PCA codes (`dims` per entry, with their [`entry_energy`]) for every query of the
+/// batch: each entry's codes are read once and scored against all queries while in cache.
 pub fn compact_scan(
     codes: &[u8],
-    low: &[f32],
-    step: &[f32],
-    residual: &[f32],
-    y: &[f32],
-    query_residual: f32,
+    energy: &[f32],
+    queries: &[CompactQuery],
     allowed: Option<&[usize]>,
-    top: &mut TopK,
+    tops: &mut [TopK],
 ) {
-    let dims = y.len();
-    // ‖y − (low + step·c)‖² = Σ (t − step·c)² with t = y − low.
-    let t: Vec<f32> = y.iter().zip(low).map(|(a, b)| a - b).collect();
+    let Some(first) = queries.first() else { return };
+    let dims = first.weights.len();
     let mut score = |i: usize| {
         let c = &codes[i * dims..(i + 1) * dims];
-        let mut acc = [0.0f32; LANES];
-        let (cc, ct, cs) = (c.chunks_exact(LANES), t.chunks_exact(LANES), step.chunks_exact(LANES));
-        let tail: f32 = cc
-            .remainder()
-            .iter()
-            .zip(ct.remainder())
-            .zip(cs.remainder())
-            .map(|((&ci, &ti), &si)| (ti - si * f32::from(ci)).powi(2))
-            .sum();
-        for ((c8, t8), s8) in cc.zip(ct).zip(cs) {
-            for l in 0..LANES {
-                let d = t8[l] - s8[l] * f32::from(c8[l]);
-                acc[l] += d * d;
-            }
+        for (q, top) in queries.iter().zip(tops.iter_mut()) {
+            let d = q.base + energy[i] - 2.0 * dot_u8_f32(c, &q.weights);
+            top.offer(d, i);
         }
-        top.offer(acc.iter().sum::<f32>() + tail + residual[i] + query_residual, i);
     };
     match allowed {
         Some(list) => list.iter().for_each(|&i| score(i)),
-        None => (0..residual.len()).for_each(&mut score),
+        None => (0..energy.len()).for_each(&mut score),
     }
 }
 
@@ -158,6 +184,48 @@ mod tests {
             let b: Vec<f32> = (0..n).map(|i| (i * i) as f32 * 0.01).collect();
             let want: f64 = a.iter().zip(&b).map(|(x, y)| f64::from(*x) * f64::from(*y)).sum();
             assert!((f64::from(dot(&a, &b)) - want).abs() < 1e-3, "n = {n}");
+        }
+    }
+
+    #[test]
+    fn compact_distances_match_the_direct_formula_within_their_bound() {
+        // Pseudo-random codes, steps and projections; the direct formula in f64 is the reference.
+        let mut x = 0x2545_f491_4f6c_dd1du64;
+        let mut next = move || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for dims in [1usize, 7, 16, 31, 248, 600] {
+            let n = 50;
+            let step: Vec<f32> = (0..dims).map(|_| (0.001 + 0.01 * next()) as f32).collect();
+            let low: Vec<f32> = (0..dims).map(|_| (-1.0 + 0.2 * next()) as f32).collect();
+            let codes: Vec<u8> = (0..n * dims).map(|_| (256.0 * next()) as u8).collect();
+            let residual: Vec<f32> = (0..n).map(|_| (0.1 * next()) as f32).collect();
+            let energy: Vec<f32> =
+                (0..n).map(|i| entry_energy(&codes[i * dims..(i + 1) * dims], &step, residual[i])).collect();
+            let y: Vec<f32> = (0..dims).map(|_| (-1.0 + 2.0 * next()) as f32).collect();
+            let q = CompactQuery::new(&y, &low, &step, 0.05);
+            let mut tops = [TopK::new(n)];
+            compact_scan(&codes, &energy, std::slice::from_ref(&q), None, &mut tops);
+            let [top] = tops;
+            for m in top.into_sorted() {
+                let i = m.entry;
+                let direct: f64 = (0..dims)
+                    .map(|d| {
+                        let v =
+                            f64::from(y[d]) - f64::from(low[d]) - f64::from(step[d]) * f64::from(codes[i * dims + d]);
+                        v * v
+                    })
+                    .sum::<f64>()
+                    + f64::from(residual[i])
+                    + 0.05;
+                let got = f64::from(m.distance).powi(2);
+                // f32 sums of up to 600 terms of size ≲ base: relative error well under 1e-4.
+                let bound = 1e-4 * (direct + f64::from(q.base) + f64::from(energy[i]));
+                assert!((got - direct).abs() <= bound, "dims {dims}, entry {i}: {got} vs {direct} (bound {bound})");
+            }
         }
     }
 

@@ -91,17 +91,28 @@ pub(crate) struct Compact {
     pub(crate) codes: Vec<u8>,
     /// ‖x − mean − Pᵀ P (x − mean)‖² per entry: what the projection drops.
     pub(crate) residual: Vec<f32>,
+    /// Per entry: Σ (step·code)² + residual, the query-independent part of its distance
+    /// (derived from the fields above; not stored in map files).
+    pub(crate) energy: Vec<f32>,
 }
 
 impl Compact {
     /// Append the codes of projection `y` and its residual energy.
     fn push_codes(&mut self, y: &[f32], residual: f32) {
+        let start = self.codes.len();
         self.codes.extend(
             y.iter()
                 .zip(self.low.iter().zip(&self.step))
                 .map(|(&v, (&lo, &st))| if st > 0.0 { ((v - lo) / st).round().clamp(0.0, 255.0) as u8 } else { 0 }),
         );
         self.residual.push(residual);
+        self.energy.push(kernels::entry_energy(&self.codes[start..], &self.step, residual));
+    }
+
+    /// The entry energies of stored codes (a map file keeps the codes and residuals only).
+    pub(crate) fn energies(codes: &[u8], step: &[f32], residual: &[f32]) -> Vec<f32> {
+        let dims = step.len().max(1);
+        codes.chunks(dims).zip(residual).map(|(c, &r)| kernels::entry_energy(c, step, r)).collect()
     }
 
     /// Project `x` with the learned basis and append its codes.
@@ -259,7 +270,14 @@ impl MapIndex {
             }
         }
         let step: Vec<f32> = low.iter().zip(&high).map(|(l, h)| (h - l) / 255.0).collect();
-        let mut c = Compact { pca, low, step, codes: Vec::with_capacity(n * dims), residual: Vec::with_capacity(n) };
+        let mut c = Compact {
+            pca,
+            low,
+            step,
+            codes: Vec::with_capacity(n * dims),
+            residual: Vec::with_capacity(n),
+            energy: Vec::with_capacity(n),
+        };
         for (y, residual) in &projected {
             c.push_codes(y, *residual);
         }
@@ -316,10 +334,14 @@ impl MapIndex {
                 kernels::exact_scan(vectors, norms, self.dim, queries, &qnorms, allowed, &mut tops);
             }
             Store::Compact(c) => {
-                for (q, top) in queries.chunks(self.dim).zip(tops.iter_mut()) {
-                    let (y, rq) = c.pca.project_with_residual(q);
-                    kernels::compact_scan(&c.codes, &c.low, &c.step, &c.residual, &y, rq, allowed, top);
-                }
+                let prepared: Vec<kernels::CompactQuery> = queries
+                    .chunks(self.dim)
+                    .map(|q| {
+                        let (y, rq) = c.pca.project_with_residual(q);
+                        kernels::CompactQuery::new(&y, &c.low, &c.step, rq)
+                    })
+                    .collect();
+                kernels::compact_scan(&c.codes, &c.energy, &prepared, allowed, &mut tops);
             }
         }
         Ok(tops.into_iter().map(|t| t.into_sorted()).collect())
