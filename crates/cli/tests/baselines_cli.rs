@@ -7,22 +7,23 @@ mod common;
 
 use common::{mmplace, ok};
 
-#[test]
-fn pointcloud_writes_the_same_points_as_csv_and_npy_with_a_picture() {
+/// The mini benchmark's sequence 1 (seed 7) in a fresh directory, with its raw IF capture when
+/// `raw`: the directory and the dataset's path in it.
+fn mini_sequence1(raw: bool) -> (tempfile::TempDir, std::path::PathBuf) {
     let dir = tempfile::tempdir().unwrap();
     let data = dir.path().join("data");
-    ok(&mmplace(&[
-        "dataset",
-        "--preset",
-        "mini",
-        "--seed",
-        "7",
-        "--raw",
-        "--sequences",
-        "1",
-        "--out",
-        data.to_str().unwrap(),
-    ]));
+    let mut args =
+        vec!["dataset", "--preset", "mini", "--seed", "7", "--sequences", "1", "--out", data.to_str().unwrap()];
+    if raw {
+        args.push("--raw");
+    }
+    ok(&mmplace(&args));
+    (dir, data)
+}
+
+#[test]
+fn pointcloud_writes_the_same_points_as_csv_and_npy_with_a_picture() {
+    let (dir, data) = mini_sequence1(true);
     let raw = data.join("sequence1/raw_data");
     let run = |out: &str, extra: &[&str]| {
         let mut args = vec![
@@ -76,20 +77,7 @@ fn pointcloud_writes_the_same_points_as_csv_and_npy_with_a_picture() {
 
 #[test]
 fn compare_agrees_with_each_method_alone_and_prints_the_papers_rows() {
-    let dir = tempfile::tempdir().unwrap();
-    let data = dir.path().join("data");
-    ok(&mmplace(&[
-        "dataset",
-        "--preset",
-        "mini",
-        "--seed",
-        "7",
-        "--raw",
-        "--sequences",
-        "1",
-        "--out",
-        data.to_str().unwrap(),
-    ]));
+    let (dir, data) = mini_sequence1(true);
     let d = data.to_str().unwrap();
     let recall_alone = |method: &str| -> f64 {
         let out = dir.path().join(method);
@@ -133,9 +121,7 @@ fn compare_agrees_with_each_method_alone_and_prints_the_papers_rows() {
 
 #[test]
 fn point_cloud_methods_without_raw_captures_say_how_to_get_them() {
-    let dir = tempfile::tempdir().unwrap();
-    let data = dir.path().join("data");
-    ok(&mmplace(&["dataset", "--preset", "mini", "--seed", "7", "--sequences", "1", "--out", data.to_str().unwrap()]));
+    let (dir, data) = mini_sequence1(false);
     let o = mmplace(&[
         "eval",
         "--dataset",

@@ -400,7 +400,7 @@ impl PointCloudPlan {
                     *l = h.max(MAGNITUDE_FLOOR).log2();
                 }
                 let (a, r) = (self.options.angle_bins, self.range_bins);
-                let axes = plan.axes().clone();
+                let axes = plan.axes();
                 detect_2d(
                     log,
                     (a, r),
