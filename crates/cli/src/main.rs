@@ -35,7 +35,7 @@ enum Command {
     Train(commands::train::TrainArgs),
     /// The paper's evaluation: recall@N, max F1, PR curve and recall by offset, per sequence.
     Eval(commands::eval::EvalArgs),
-    /// Map files: build one from a capture or heatmaps with poses.
+    /// Map files: build one from a capture or heatmaps with poses; export one as NumPy arrays.
     #[command(subcommand)]
     Index(commands::map::IndexCommand),
     /// Match every frame of a capture (or heatmaps) against a map; JSON lines on stdout.
@@ -61,6 +61,7 @@ fn main() -> std::process::ExitCode {
         Command::Train(args) => commands::train::run(args),
         Command::Eval(args) => commands::eval::run(args),
         Command::Index(commands::map::IndexCommand::Build(args)) => commands::map::run_build(args),
+        Command::Index(commands::map::IndexCommand::Export(args)) => commands::map::run_export(args),
         Command::Query(args) => commands::map::run_query(args),
         Command::Stream(args) => commands::stream::run(args),
         Command::Demo(args) => commands::demo::run(args),

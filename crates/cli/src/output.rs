@@ -32,6 +32,12 @@ pub fn write_npy_f32(path: &Path, shape: &[u64], values: &[f32]) -> Result<()> {
         .with_context(|| format!("writing {}", path.display()))
 }
 
+/// A float64 array of `shape` as NumPy `.npy` (C order).
+pub fn write_npy_f64(path: &Path, shape: &[u64], values: &[f64]) -> Result<()> {
+    write_atomic(path, |w| Ok(mmplace_dataset::write_npy_f64(w, shape, values)?))
+        .with_context(|| format!("writing {}", path.display()))
+}
+
 /// Bytes already encoded (a PNG, a JSON document).
 pub fn write_bytes(path: &Path, bytes: &[u8]) -> Result<()> {
     write_atomic(path, |w| Ok(w.write_all(bytes)?)).with_context(|| format!("writing {}", path.display()))

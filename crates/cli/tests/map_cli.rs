@@ -120,12 +120,14 @@ fn a_map_queried_with_its_own_capture_finds_every_frame() {
     pipeline.attach_map(mmplace::MapIndex::from_bytes(&std::fs::read(&map).unwrap()).unwrap()).unwrap();
     let capture_bytes = std::fs::read(&bin).unwrap();
     let mut facade = Vec::new();
+    let mut descriptors: Vec<Vec<f32>> = Vec::new();
     let mut at = 0;
     for (k, size) in [7usize, 70_001, 1 << 20, 333, 5 << 18].into_iter().cycle().enumerate() {
         let end = (at + size).min(capture_bytes.len());
         pipeline
             .push(&capture_bytes[at..end], &mut |f| {
                 facade.push((f.index, f.matches[0].frame, f.matches[0].distance));
+                descriptors.push(f.descriptor.unwrap().to_vec());
                 Ok(())
             })
             .unwrap();
@@ -146,6 +148,34 @@ fn a_map_queried_with_its_own_capture_finds_every_frame() {
     let o2 = mmplace(&default_query);
     ok(&o2);
     assert_eq!(o2.stdout, o.stdout);
+
+    // Exported for a vector engine: the descriptors the facade computes from the capture, frame
+    // by frame, and the poses of the odometry file, in order.
+    let export = dir.path().join("export");
+    ok(&mmplace(&["index", "export", "--map", map.to_str().unwrap(), "--out", export.to_str().unwrap()]));
+    let npy = |name: &str| std::fs::read(export.join(name)).unwrap();
+    let d_bytes = npy("descriptors.npy");
+    let d = npyz::NpyFile::new(&d_bytes[..]).unwrap();
+    let dim = descriptors[0].len() as u64;
+    assert_eq!(d.shape(), &[descriptors.len() as u64, dim]);
+    let exported: Vec<f32> = d.into_vec().unwrap();
+    for (i, (row, want)) in exported.chunks(dim as usize).zip(&descriptors).enumerate() {
+        let gap = row.iter().zip(want).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+        assert!(gap < 1e-5, "entry {i}: exported descriptor differs by {gap}");
+    }
+    let p_bytes = npy("poses.npy");
+    let p = npyz::NpyFile::new(&p_bytes[..]).unwrap();
+    assert_eq!(p.shape(), &[frames as u64, 3]);
+    let poses_out: Vec<f64> = p.into_vec().unwrap();
+    for (line, row) in std::fs::read_to_string(&poses).unwrap().lines().zip(poses_out.chunks(3)) {
+        let v: Vec<f64> = line.split_whitespace().skip(2).map(|x| x.parse().unwrap()).collect();
+        assert_eq!(&v[..3], row, "{line}");
+    }
+    let csv = String::from_utf8(npy("places.csv")).unwrap();
+    assert_eq!(csv.lines().count(), frames + 1);
+    assert!(csv.lines().nth(2).unwrap().starts_with("1,adc_data,1,"), "{csv:.200}");
+    let about: serde_json::Value = serde_json::from_slice(&npy("export.json")).unwrap();
+    assert_eq!((about["entries"].as_u64(), about["store"].as_str()), (Some(frames as u64), Some("exact")));
 
     // A pose prior far from the route leaves nothing to match.
     let mut far = query.clone();

@@ -16,6 +16,14 @@ pub fn write_npy_f32(w: &mut dyn std::io::Write, shape: &[u64], values: &[f32]) 
     npy.finish()
 }
 
+/// Write a float64 array of `shape` as NumPy `.npy` (C order).
+pub fn write_npy_f64(w: &mut dyn std::io::Write, shape: &[u64], values: &[f64]) -> std::io::Result<()> {
+    use npyz::WriterBuilder;
+    let mut npy = npyz::WriteOptions::<f64>::new().default_dtype().shape(shape).writer(w).begin_nd()?;
+    npy.extend(values.iter().copied())?;
+    npy.finish()
+}
+
 /// Parse a heatmap from the bytes of a `.npy` file; `source` names it in errors.
 pub fn heatmap_from_npy_bytes(bytes: &[u8], source: &Path) -> Result<Heatmap, DatasetError> {
     let bad = |message: String| DatasetError::Format { path: source.into(), message };

@@ -4,6 +4,8 @@
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
+use wide::{i16x8, i32x4, u8x16};
+
 use crate::Match;
 
 const LANES: usize = 8;
@@ -73,6 +75,11 @@ impl TopK {
         }
     }
 
+    /// The largest distance kept, once K are kept.
+    fn worst(&self) -> Option<f32> {
+        (self.heap.len() == self.k).then(|| self.heap.peek().map(|s| s.0)).flatten()
+    }
+
     /// Matches nearest first, with Euclidean distances.
     pub fn into_sorted(self) -> Vec<Match> {
         self.heap
@@ -110,21 +117,109 @@ pub fn exact_scan(
 /// from code 0's values) and a = t·step, an entry's asymmetric distance expands into
 /// ‖t − step·c‖² + r_e + r_q = (Σt² + r_q) + (Σ(step·c)² + r_e) − 2·Σ a·c: a constant of the
 /// query, a constant of the entry ([`entry_energy`], kept with the codes) and one dot product
-/// of the codes with `a` — a widening conversion and one multiply-add per code, where the
-/// direct form needs a conversion, two multiplies, a subtraction and an add.
+/// of the codes with `a`.
+///
+/// The scan computes that dot product in integers: `a` rounded to i16 steps of `scale`, then
+/// eight u8 × i16 products summed pairwise per instruction (`pmaddwd` on x86, `i32x4.dot_i16x8_s`
+/// in wasm). Rounding `a` moves a distance by at most `slack`, so every entry whose integer
+/// distance lies within `slack` of the best is scored again in f32 (`dot_u8_f32`), and the
+/// matches are those of the f32 distance exactly.
 #[derive(Debug, Clone)]
 pub struct CompactQuery {
     weights: Vec<f32>,
     base: f32,
+    /// `weights / scale`, rounded, 16 per chunk as two vectors; the tail as plain values.
+    chunks: Vec<[i16x8; 2]>,
+    /// The first 8 values of the tail, when it has 8.
+    half: Option<i16x8>,
+    tail: Vec<i16>,
+    scale: f32,
+    /// The most the integer distance can differ from the f32 one, either way, twice over
+    /// (two distances are compared).
+    slack: f32,
 }
+
+/// Codes per integer chunk: one 16-byte load.
+const CODE_CHUNK: usize = 16;
 
 impl CompactQuery {
     /// Prepare projection `y` (with its dropped residual energy `query_residual`).
     pub fn new(y: &[f32], low: &[f32], step: &[f32], query_residual: f32) -> Self {
         let t: Vec<f64> = y.iter().zip(low).map(|(&v, &l)| f64::from(v) - f64::from(l)).collect();
-        let weights = t.iter().zip(step).map(|(&t, &s)| (t * f64::from(s)) as f32).collect();
+        let weights: Vec<f32> = t.iter().zip(step).map(|(&t, &s)| (t * f64::from(s)) as f32).collect();
         let base = t.iter().map(|t| t * t).sum::<f64>() + f64::from(query_residual);
-        CompactQuery { weights, base: base as f32 }
+
+        // The scale: each weight within i16, and Σ 255·|q| within i32 (so no lane can overflow).
+        let max_abs = weights.iter().fold(0.0f64, |m, &w| m.max(f64::from(w).abs()));
+        let sum_abs: f64 = weights.iter().map(|&w| f64::from(w).abs()).sum();
+        let scale = if max_abs > 0.0 {
+            (max_abs / f64::from(i16::MAX)).max(sum_abs * 255.0 / f64::from(i32::MAX) * 1.01)
+        } else {
+            1.0
+        };
+        let q: Vec<i16> = weights.iter().map(|&w| (f64::from(w) / scale).round() as i16).collect();
+        // |Σ c·(w − scale·q)| ≤ 255·Σ|w − scale·q|; the distance carries it twice (−2·dot).
+        let rounding: f64 = weights.iter().zip(&q).map(|(&w, &qi)| (f64::from(w) - scale * f64::from(qi)).abs()).sum();
+        // f32 sums of the two forms: a few ulps of the magnitudes involved, per summand.
+        let magnitude = base.abs() + 2.0 * 255.0 * sum_abs;
+        let float = magnitude * f64::from(f32::EPSILON) * (weights.len() as f64 / 8.0 + 16.0);
+        let one_side = 2.0 * 255.0 * rounding + float;
+
+        let mut chunks = Vec::with_capacity(q.len() / CODE_CHUNK);
+        let mut it = q.chunks_exact(CODE_CHUNK);
+        for c in &mut it {
+            let lo: [i16; 8] = c[..8].try_into().expect("8 values");
+            let hi: [i16; 8] = c[8..].try_into().expect("8 values");
+            chunks.push([i16x8::from(lo), i16x8::from(hi)]);
+        }
+        let tail = it.remainder().to_vec();
+        let half = (tail.len() >= 8).then(|| i16x8::from(<[i16; 8]>::try_from(&tail[..8]).expect("8 values")));
+        CompactQuery {
+            weights,
+            base: base as f32,
+            chunks,
+            half,
+            tail,
+            scale: scale as f32,
+            slack: (2.0 * one_side) as f32,
+        }
+    }
+
+    /// Σ c·q in integers (one entry's codes).
+    #[inline]
+    fn int_dot(&self, codes: &[u8]) -> i32 {
+        let (mut a, mut b) = (i32x4::ZERO, i32x4::ZERO);
+        let (full, rest) = codes.split_at(self.chunks.len() * CODE_CHUNK);
+        for (c, [lo, hi]) in full.chunks_exact(CODE_CHUNK).zip(&self.chunks) {
+            let v = u8x16::new(c.try_into().expect("16 codes"));
+            a += i16x8::from_u8x16_low(v).dot(*lo);
+            b += i16x8::from_u8x16_high(v).dot(*hi);
+        }
+        // A last half chunk (248 = 15·16 + 8 codes by default) in one more vector.
+        let (half, rest) = match (rest.len() >= 8, &self.half) {
+            (true, Some(q)) => {
+                let mut v = [0u8; 16];
+                v[..8].copy_from_slice(&rest[..8]);
+                a += i16x8::from_u8x16_low(u8x16::new(v)).dot(*q);
+                (true, &rest[8..])
+            }
+            _ => (false, rest),
+        };
+        let tail = if half { &self.tail[8..] } else { &self.tail[..] };
+        let tail: i32 = rest.iter().zip(tail).map(|(&c, &q)| i32::from(c) * i32::from(q)).sum();
+        (a + b).reduce_add() + tail
+    }
+
+    /// The distance from the integer dot product.
+    #[inline]
+    fn approx_distance(&self, energy: f32, codes: &[u8]) -> f32 {
+        self.base + energy - 2.0 * self.scale * self.int_dot(codes) as f32
+    }
+
+    /// The distance in f32, as the matches report it.
+    #[inline]
+    fn distance(&self, energy: f32, codes: &[u8]) -> f32 {
+        self.base + energy - 2.0 * dot_u8_f32(codes, &self.weights)
     }
 }
 
@@ -149,8 +244,44 @@ fn dot_u8_f32(c: &[u8], w: &[f32]) -> f32 {
     acc.iter().sum::<f32>() + tail
 }
 
+/// One query's scan state: the best K by integer distance (for the bound) and every entry
+/// that may still be among the best K by f32 distance.
+struct Shortlist {
+    top: TopK,
+    slack: f32,
+    /// The integer distance above which an entry cannot be in the f32 top K: the K-th best
+    /// integer distance plus the slack (infinite until K are kept).
+    bound: f32,
+    candidates: Vec<(f32, usize)>,
+}
+
+impl Shortlist {
+    fn new(k: usize, slack: f32) -> Self {
+        Shortlist { top: TopK::new(k), slack, bound: f32::INFINITY, candidates: Vec::new() }
+    }
+
+    #[inline]
+    fn offer(&mut self, approx: f32, i: usize) {
+        // Most entries stop here: beyond the bound they can change neither list.
+        if approx > self.bound {
+            return;
+        }
+        self.top.offer(approx, i);
+        self.bound = self.top.worst().map_or(f32::INFINITY, |w| w + self.slack);
+        if approx <= self.bound {
+            self.candidates.push((approx, i));
+            // Drop what the bound has since passed, so the list stays short.
+            if self.candidates.len() >= 4 * self.top.k + 64 {
+                let bound = self.bound;
+                self.candidates.retain(|&(d, _)| d <= bound);
+            }
+        }
+    }
+}
+
 /// Scan 8-bit PCA codes (`dims` per entry, with their [`entry_energy`]) for every query of the
-/// batch: each entry's codes are read once and scored against all queries while in cache.
+/// batch: each entry's codes are read once and scored against all queries while in cache, in
+/// integers; the shortlist is then scored in f32.
 pub fn compact_scan(
     codes: &[u8],
     energy: &[f32],
@@ -160,16 +291,22 @@ pub fn compact_scan(
 ) {
     let Some(first) = queries.first() else { return };
     let dims = first.weights.len();
+    let mut lists: Vec<Shortlist> = tops.iter().zip(queries).map(|(t, q)| Shortlist::new(t.k, q.slack)).collect();
     let mut score = |i: usize| {
         let c = &codes[i * dims..(i + 1) * dims];
-        for (q, top) in queries.iter().zip(tops.iter_mut()) {
-            let d = q.base + energy[i] - 2.0 * dot_u8_f32(c, &q.weights);
-            top.offer(d, i);
+        for (q, list) in queries.iter().zip(lists.iter_mut()) {
+            list.offer(q.approx_distance(energy[i], c), i);
         }
     };
     match allowed {
         Some(list) => list.iter().for_each(|&i| score(i)),
         None => (0..energy.len()).for_each(&mut score),
+    }
+    for ((q, list), top) in queries.iter().zip(lists).zip(tops.iter_mut()) {
+        let bound = list.bound;
+        for (_, i) in list.candidates.into_iter().filter(|&(d, _)| d <= bound) {
+            top.offer(q.distance(energy[i], &codes[i * dims..(i + 1) * dims]), i);
+        }
     }
 }
 
@@ -226,6 +363,95 @@ mod tests {
                 let bound = 1e-4 * (direct + f64::from(q.base) + f64::from(energy[i]));
                 assert!((got - direct).abs() <= bound, "dims {dims}, entry {i}: {got} vs {direct} (bound {bound})");
             }
+        }
+    }
+
+    #[test]
+    fn integer_scan_returns_exactly_the_f32_top_k() {
+        // The reference: every entry scored with the f32 formula, sorted by (distance, index).
+        let mut x = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = move || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64
+        };
+        // The last case has one weight 10³ times the others, which then round to almost nothing:
+        // the integer distances barely see them and only the f32 pass can order those entries.
+        for (dims, spread, dominant) in [
+            (1usize, 1.0, false),
+            (7, 1.0, false),
+            (16, 1.0, false),
+            (31, 0.5, false),
+            (248, 1.0, false),
+            (600, 40.0, false),
+            (40, 1.0, true),
+        ] {
+            let n = 400;
+            let step: Vec<f32> = (0..dims).map(|_| (0.001 + 0.01 * next()) as f32).collect();
+            let low: Vec<f32> = (0..dims).map(|_| (-1.0 + 0.2 * next()) as f32).collect();
+            // Half the entries are near-copies of a few others: ties and near-ties at the cut.
+            let mut codes: Vec<u8> = (0..n * dims).map(|_| (256.0 * next()) as u8).collect();
+            for i in n / 2..n {
+                let from = (i % 5) * dims;
+                for d in 0..dims {
+                    codes[i * dims + d] = codes[from + d];
+                }
+                let d = (i * 7) % dims;
+                codes[i * dims + d] = codes[i * dims + d].saturating_add((i % 3) as u8);
+            }
+            let energy: Vec<f32> =
+                (0..n).map(|i| entry_energy(&codes[i * dims..(i + 1) * dims], &step, 0.01)).collect();
+            // Queries far from everything, and queries at entries 0–2 (whose near-copies then
+            // tie with them to within a code step).
+            let mut queries: Vec<CompactQuery> = (0..3)
+                .map(|_| {
+                    let mut y: Vec<f32> = (0..dims).map(|_| (spread * (-1.0 + 2.0 * next())) as f32).collect();
+                    if dominant {
+                        y[0] = 1e3;
+                    }
+                    CompactQuery::new(&y, &low, &step, 0.0)
+                })
+                .collect();
+            for e in 0..3 {
+                let y: Vec<f32> = (0..dims)
+                    .map(|d| low[d] + step[d] * (f32::from(codes[e * dims + d]) + (0.3 * next()) as f32))
+                    .collect();
+                queries.push(CompactQuery::new(&y, &low, &step, 0.0));
+            }
+            let allowed: Vec<usize> = (0..n).filter(|i| i % 3 != 1).collect();
+            for subset in [None, Some(allowed.as_slice())] {
+                for k in [1usize, 10, 37] {
+                    let mut tops: Vec<TopK> = queries.iter().map(|_| TopK::new(k)).collect();
+                    compact_scan(&codes, &energy, &queries, subset, &mut tops);
+                    for (q, top) in queries.iter().zip(tops) {
+                        let mut want: Vec<(f32, usize)> = subset
+                            .map_or_else(|| (0..n).collect(), |s| s.to_vec())
+                            .into_iter()
+                            .map(|i| (q.distance(energy[i], &codes[i * dims..(i + 1) * dims]), i))
+                            .collect();
+                        want.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+                        let want: Vec<usize> = want.iter().take(k).map(|w| w.1).collect();
+                        let got: Vec<usize> = top.into_sorted().iter().map(|m| m.entry).collect();
+                        assert_eq!(got, want, "dims {dims}, k {k}, subset {}", subset.is_some());
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn integer_dot_never_overflows_and_stays_within_its_slack() {
+        // Every code 255 and every weight at the same sign and size: the largest sums possible.
+        for dims in [16usize, 600, 4096] {
+            let step = vec![1.0f32; dims];
+            let low = vec![0.0f32; dims];
+            let y = vec![3.0f32; dims];
+            let q = CompactQuery::new(&y, &low, &step, 0.0);
+            let codes = vec![255u8; dims];
+            let exact = 255.0 * 3.0 * dims as f64;
+            let got = f64::from(q.scale) * f64::from(q.int_dot(&codes));
+            assert!((got - exact).abs() <= f64::from(q.slack), "dims {dims}: {got} vs {exact}");
         }
     }
 

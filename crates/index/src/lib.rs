@@ -196,6 +196,27 @@ impl MapIndex {
         self.dim
     }
 
+    /// Entry `i`'s descriptor: as added for an exact map; for a compact map its decoded codes
+    /// mapped back from the PCA subspace (the energy PCA dropped, kept as a residual norm for
+    /// the map's own distances, is not in it).
+    pub fn descriptor(&self, i: usize) -> Option<Vec<f32>> {
+        if i >= self.len() {
+            return None;
+        }
+        Some(match &self.store {
+            Store::Exact { vectors, .. } => vectors[i * self.dim..(i + 1) * self.dim].to_vec(),
+            Store::Compact(c) => {
+                let dims = c.step.len();
+                let y: Vec<f32> = c.codes[i * dims..(i + 1) * dims]
+                    .iter()
+                    .zip(c.low.iter().zip(&c.step))
+                    .map(|(&code, (&lo, &st))| lo + st * f32::from(code))
+                    .collect();
+                c.pca.reconstruct(&y)
+            }
+        })
+    }
+
     /// Entries.
     pub fn len(&self) -> usize {
         self.places.len()

@@ -77,6 +77,17 @@ impl Pca {
         self.project_with_residual(x).0
     }
 
+    /// `mean + Pᵀ y`: the point of the kept subspace whose projection is `y`.
+    pub fn reconstruct(&self, y: &[f32]) -> Vec<f32> {
+        let mut x = self.mean.clone();
+        for (&c, p) in y.iter().zip(self.components.chunks(self.dim)) {
+            for (xi, &pi) in x.iter_mut().zip(p) {
+                *xi += c * pi;
+            }
+        }
+        x
+    }
+
     /// The projection and ‖(x − mean) − Pᵀ P (x − mean)‖² (the energy PCA drops).
     pub fn project_with_residual(&self, x: &[f32]) -> (Vec<f32>, f32) {
         let centred: Vec<f32> = x.iter().zip(&self.mean).map(|(a, m)| a - m).collect();

@@ -199,3 +199,36 @@ proptest! {
         let _ = MapIndex::from_bytes(&framed);
     }
 }
+
+#[test]
+fn descriptors_come_back_as_added_or_decoded_within_half_a_code() {
+    // Points on a planted 5-d subspace of R^48: a 5-component compact map loses only the
+    // rounding of each code, at most half a step, and a step is a component's range / 255.
+    let (n, dim) = (300, 48);
+    let mut rng = ChaCha8Rng::seed_from_u64(12);
+    let basis: Vec<Vec<f32>> = (0..5).map(|_| (0..dim).map(|_| gauss(&mut rng)).collect()).collect();
+    let data: Vec<f32> = (0..n)
+        .flat_map(|_| {
+            let c: Vec<f32> = (0..5).map(|_| gauss(&mut rng)).collect();
+            (0..dim).map(|j| 0.5 + (0..5).map(|k| c[k] * basis[k][j]).sum::<f32>()).collect::<Vec<_>>()
+        })
+        .collect();
+    let exact = build(&data, dim);
+    for (i, row) in data.chunks(dim).enumerate() {
+        assert_eq!(exact.descriptor(i).unwrap(), row, "entry {i}");
+    }
+    assert_eq!(exact.descriptor(n), None);
+    let compact = exact.compact(CompactParams { dims: 5, seed: 3 }).unwrap();
+    let mean: Vec<f64> = (0..dim).map(|j| data.chunks(dim).map(|r| f64::from(r[j])).sum::<f64>() / n as f64).collect();
+    // Every component's range is at most twice the largest distance from the mean.
+    let radius = data
+        .chunks(dim)
+        .map(|r| r.iter().zip(&mean).map(|(&x, m)| (f64::from(x) - m).powi(2)).sum::<f64>().sqrt())
+        .fold(0.0, f64::max);
+    let bound = (5.0f64).sqrt() * 2.0 * radius / 255.0 / 2.0 + 1e-3;
+    for (i, row) in data.chunks(dim).enumerate() {
+        let back = compact.descriptor(i).unwrap();
+        let err = row.iter().zip(&back).map(|(&a, &b)| f64::from(a - b).powi(2)).sum::<f64>().sqrt();
+        assert!(err <= bound, "entry {i}: {err} from the original (bound {bound})");
+    }
+}

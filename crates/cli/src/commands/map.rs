@@ -13,7 +13,7 @@ use mmplace_model::{Encoder, prepare_input};
 use rayon::prelude::*;
 
 use crate::commands::eval::IndexArg;
-use crate::output::write_bytes;
+use crate::output::{write_bytes, write_npy_f32, write_npy_f64};
 use crate::pipeline::{bar, embed_all, from_capture, load_encoder};
 
 /// Where frames come from.
@@ -35,6 +35,69 @@ pub struct FramesInput {
 pub enum IndexCommand {
     /// Build a map file from a capture or heatmaps and their poses.
     Build(BuildArgs),
+    /// Write a map's descriptors and poses as NumPy arrays, for a vector engine (faiss, a
+    /// database) once a map outgrows one machine's scan.
+    Export(ExportArgs),
+}
+
+/// Arguments of `mmplace index export`.
+#[derive(Debug, Args)]
+pub struct ExportArgs {
+    /// Map file (`.mmpmap`).
+    #[arg(long)]
+    map: PathBuf,
+    /// Directory to write `descriptors.npy` (float32, entries × dim), `poses.npy` (float64,
+    /// entries × 3: x_m, y_m, yaw_deg), `places.csv` and `export.json` into.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+/// Run `mmplace index export`.
+pub fn run_export(args: ExportArgs) -> Result<()> {
+    let bytes = std::fs::read(&args.map).with_context(|| format!("reading {}", args.map.display()))?;
+    let map = MapIndex::from_bytes(&bytes).with_context(|| format!("{}", args.map.display()))?;
+    let (n, dim) = (map.len(), map.dim());
+    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    let mut descriptors = Vec::with_capacity(n * dim);
+    let mut poses = Vec::with_capacity(n * 3);
+    let mut csv = String::from("entry,sequence,frame,x_m,y_m,yaw_deg\n");
+    for (i, place) in map.places().iter().enumerate() {
+        descriptors.extend(map.descriptor(i).context("an entry without a descriptor")?);
+        let p = place.pose;
+        poses.extend([p.x_m, p.y_m, p.yaw_deg]);
+        csv.push_str(&format!(
+            "{i},{},{},{},{},{}\n",
+            csv_field(&place.sequence),
+            place.frame,
+            p.x_m,
+            p.y_m,
+            p.yaw_deg
+        ));
+    }
+    write_npy_f32(&args.out.join("descriptors.npy"), &[n as u64, dim as u64], &descriptors)?;
+    write_npy_f64(&args.out.join("poses.npy"), &[n as u64, 3], &poses)?;
+    write_bytes(&args.out.join("places.csv"), csv.as_bytes())?;
+    let about = serde_json::json!({
+        "map": args.map.display().to_string(),
+        "entries": n,
+        "dim": dim,
+        "store": if map.is_compact() { "compact" } else { "exact" },
+        "descriptors": if map.is_compact() {
+            "the compact codes decoded and mapped back from the PCA subspace; the map's own distances also add each entry's dropped residual energy"
+        } else {
+            "as stored: L2-normalised, compare by Euclidean distance"
+        },
+        "encoder": map.encoder().map(|e| serde_json::json!({ "key": e.key, "label": e.label })),
+        "files": ["descriptors.npy", "poses.npy", "places.csv"],
+    });
+    write_bytes(&args.out.join("export.json"), serde_json::to_string_pretty(&about)?.as_bytes())?;
+    eprintln!("{n} entries of {dim} values written to {}", args.out.display());
+    Ok(())
+}
+
+/// A CSV field: quoted when it holds a comma, quote or line break.
+fn csv_field(s: &str) -> String {
+    if s.contains([',', '"', '\n', '\r']) { format!("\"{}\"", s.replace('"', "\"\"")) } else { s.to_string() }
 }
 
 /// Arguments of `mmplace index build`.

@@ -115,6 +115,16 @@ pub struct TrainArgs {
     /// Sequences of `--held-out-dataset` (comma-separated); selection is their mean recall@1.
     #[arg(long, requires = "held_out_dataset", value_delimiter = ',')]
     held_out_sequences: Vec<usize>,
+    /// More training worlds: this dataset's `--extra-train-sequences`, each split into its map
+    /// pass (mined for positives and negatives) and its revisits (trained on as queries), as
+    /// `mmplace eval` splits them. Each world is set apart from the others so that no frame of
+    /// one is ever a positive of another. Generate them with another seed than the test
+    /// benchmark's.
+    #[arg(long, requires = "extra_train_sequences")]
+    extra_train_dataset: Option<PathBuf>,
+    /// Sequences of `--extra-train-dataset` (comma-separated).
+    #[arg(long, requires = "extra_train_dataset", value_delimiter = ',')]
+    extra_train_sequences: Vec<usize>,
     /// What the encoder reads: the heatmaps, or the point-cloud image of the raw captures (the
     /// `pc-image` baseline of `mmplace eval`; needs the datasets made with `--raw`).
     #[arg(long, value_enum, default_value_t = TrainInput::Heatmap)]
@@ -212,6 +222,41 @@ fn held_out_worlds(args: &TrainArgs, arch: &Architecture) -> Result<Vec<HeldOut>
     Ok(out)
 }
 
+/// How far apart (m) the training worlds are put: farther than any route is long, so that
+/// frames of different worlds are always negatives of each other and never positives.
+const WORLD_SPACING_M: f64 = 1.0e6;
+
+/// Append the `--extra-train-sequences` to the mining map and the training queries, the k-th
+/// world moved `k × WORLD_SPACING_M` along x.
+fn add_extra_worlds(args: &TrainArgs, arch: &Architecture, data: &mut TrainingSet) -> Result<()> {
+    let Some(root) = &args.extra_train_dataset else { return Ok(()) };
+    for (k, &n) in args.extra_train_sequences.iter().enumerate() {
+        let seq = open_sequence(root, n)?;
+        let split = seq.test_split(10500.0 / 19000.0);
+        let every = |v: &[usize]| v.iter().copied().step_by(args.frame_stride).collect::<Vec<_>>();
+        eprintln!(
+            "extra training world {} of {}: map {}, queries {} (every {} frame{})",
+            seq.name,
+            root.display(),
+            split.database.len(),
+            split.queries.len(),
+            args.frame_stride,
+            if args.frame_stride == 1 { "" } else { "s" }
+        );
+        let from = Inputs::of(&seq, args)?;
+        let shift = WORLD_SPACING_M * (k + 1) as f64;
+        for (part, into) in [(&split.database, &mut data.database), (&split.queries, &mut data.train_queries)] {
+            let mut frames = load_frames(&seq, &every(part), arch, &from)?;
+            if let Some(far) = frames.positions.iter().find(|p| p[0].abs() >= WORLD_SPACING_M / 2.0) {
+                bail!("{}: a pose at x = {} m is too far out to keep the worlds apart", seq.name, far[0]);
+            }
+            into.positions.extend(frames.positions.iter().map(|p| [p[0] + shift, p[1]]));
+            into.inputs.append(&mut frames.inputs);
+        }
+    }
+    Ok(())
+}
+
 fn checkpoint_path(args: &TrainArgs) -> PathBuf {
     args.checkpoint.clone().unwrap_or_else(|| args.out.with_extension("ckpt"))
 }
@@ -293,12 +338,13 @@ pub fn run(args: TrainArgs) -> Result<()> {
         if args.frame_stride == 1 { "" } else { "s" }
     );
     let from = Inputs::of(&seq, &args)?;
-    let data = TrainingSet {
+    let mut data = TrainingSet {
         database: load_frames(&seq, &every(&split.database), &arch, &from)?,
         train_queries: load_frames(&seq, &every(&split.queries), &arch, &from)?,
         validation_queries: load_frames(&seq, &every(&split.validation), &arch, &from)?,
         held_out: held_out_worlds(&args, &arch)?,
     };
+    add_extra_worlds(&args, &arch, &mut data)?;
 
     while state.epochs_done < state.config.epochs {
         let epoch = state.epochs_done + 1;
