@@ -118,11 +118,11 @@ pub struct TrainArgs {
     /// More training worlds: this dataset's `--extra-train-sequences`, each split into its map
     /// pass (mined for positives and negatives) and its revisits (trained on as queries), as
     /// `mmplace eval` splits them. Each world is set apart from the others so that no frame of
-    /// one is ever a positive of another. Generate them with another seed than the test
-    /// benchmark's.
+    /// one is ever a positive of another. Generate them with other seeds than the test
+    /// benchmark's. May be given more than once.
     #[arg(long, requires = "extra_train_sequences")]
-    extra_train_dataset: Option<PathBuf>,
-    /// Sequences of `--extra-train-dataset` (comma-separated).
+    extra_train_dataset: Vec<PathBuf>,
+    /// Sequences of every `--extra-train-dataset` (comma-separated).
     #[arg(long, requires = "extra_train_dataset", value_delimiter = ',')]
     extra_train_sequences: Vec<usize>,
     /// What the encoder reads: the heatmaps, or the point-cloud image of the raw captures (the
@@ -229,8 +229,9 @@ const WORLD_SPACING_M: f64 = 1.0e6;
 /// Append the `--extra-train-sequences` to the mining map and the training queries, the k-th
 /// world moved `k × WORLD_SPACING_M` along x.
 fn add_extra_worlds(args: &TrainArgs, arch: &Architecture, data: &mut TrainingSet) -> Result<()> {
-    let Some(root) = &args.extra_train_dataset else { return Ok(()) };
-    for (k, &n) in args.extra_train_sequences.iter().enumerate() {
+    let worlds =
+        args.extra_train_dataset.iter().flat_map(|root| args.extra_train_sequences.iter().map(move |&n| (root, n)));
+    for (k, (root, n)) in worlds.enumerate() {
         let seq = open_sequence(root, n)?;
         let split = seq.test_split(10500.0 / 19000.0);
         let every = |v: &[usize]| v.iter().copied().step_by(args.frame_stride).collect::<Vec<_>>();

@@ -1,0 +1,231 @@
+#!/usr/bin/env python3
+"""Every benchmark in one Markdown table, with the peers beside ours (scripts/bench.sh runs it).
+
+Stages, all one thread:
+- heatmap: `mmplace bench pipeline` (IF capture → heatmap) against numpy on the same capture size
+  (the same chirp-sum-first formula: de-interleave, Σ loops, range FFT, zero-padded angle FFT);
+- encoder: tract (`mmplace bench encoder`) against onnxruntime on the same ONNX files, alternating;
+- map: `cargo bench -p mmplace-index --bench search` against faiss (IndexFlatL2, and PCA + SQ8
+  like the compact store) on random-walk descriptors of the same statistics;
+- end to end: `mmplace bench pipeline` (IF → heatmap → descriptor → match).
+
+A peer whose Python package is missing gets "not installed". Outside `.ci/run`: timings are for
+people, never asserted.
+"""
+import argparse, json, os, pathlib, platform, re, statistics, subprocess, sys, tempfile, time
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+CACHE = pathlib.Path(os.environ.get("XDG_CACHE_HOME", pathlib.Path.home() / ".cache"))
+TARGET = pathlib.Path(os.environ.get("CARGO_TARGET_DIR", CACHE / "mmplace" / "target"))
+MMPLACE = TARGET / "release" / "mmplace"
+
+try:
+    import numpy as np
+except ImportError:
+    np = None
+
+
+def cpu_name():
+    try:
+        for line in subprocess.run(["lscpu"], capture_output=True, text=True).stdout.splitlines():
+            if line.startswith("Model name:"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown CPU"
+
+
+def spread(values):
+    return statistics.median(values), min(values), max(values)
+
+
+def fmt(m, lo, hi, unit="ms"):
+    return f"{m:.3f} {unit} ({lo:.3f}–{hi:.3f})"
+
+
+def mmplace_json(*args):
+    out = subprocess.run([str(MMPLACE), *args, "--json"], check=True, capture_output=True, text=True).stdout
+    return [json.loads(l) for l in out.splitlines() if l.startswith("{")]
+
+
+# ---------------------------------------------------------------- heatmap
+def numpy_heatmap_ms(samples, loops, virtual, angle_bins, range_bins, runs):
+    """The heatmap of one DCA1000 frame (complex, 2 lanes: I0 I1 Q0 Q1 words) in numpy."""
+    rng = np.random.default_rng(1)
+    raw = rng.integers(-2000, 2000, size=samples * loops * virtual * 2, dtype=np.int16).tobytes()
+    window = np.ones(samples, np.float32)
+
+    def frame():
+        w = np.frombuffer(raw, dtype=np.int16).reshape(-1, 4)
+        iq = np.empty((w.shape[0], 2), np.complex64)
+        iq[:, 0] = w[:, 0] + 1j * w[:, 2]
+        iq[:, 1] = w[:, 1] + 1j * w[:, 3]
+        cube = iq.reshape(loops, virtual, samples)
+        summed = cube.sum(axis=0) * window            # Σ chirps first (FFTs are linear)
+        rng_fft = np.fft.fft(summed, axis=1)[:, :range_bins]
+        ang = np.fft.fftshift(np.fft.fft(rng_fft, n=angle_bins, axis=0), axes=0)
+        return np.abs(ang)
+
+    for _ in range(3):
+        frame()
+    per_run = []
+    for _ in range(runs):
+        n, t0 = 0, time.perf_counter()
+        while time.perf_counter() - t0 < 0.5:
+            frame()
+            n += 1
+        per_run.append((time.perf_counter() - t0) / n * 1e3)
+    return spread(per_run)
+
+
+# ---------------------------------------------------------------- encoder
+def onnxruntime_ms(path, runs, seconds):
+    import onnxruntime as ort
+    opts = ort.SessionOptions()
+    opts.intra_op_num_threads = 1
+    opts.inter_op_num_threads = 1
+    sess = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
+    inp = sess.get_inputs()[0]
+    x = (np.arange(int(np.prod(inp.shape[1:]))) % 97 / 97.0).astype(np.float32).reshape([1] + list(inp.shape[1:]))
+    t0 = time.perf_counter()
+    while time.perf_counter() - t0 < seconds / 5:
+        sess.run(None, {inp.name: x})
+    out = []
+    for _ in range(runs):
+        n, t0 = 0, time.perf_counter()
+        while time.perf_counter() - t0 < seconds:
+            sess.run(None, {inp.name: x})
+            n += 1
+        out.append((time.perf_counter() - t0) / n * 1e3)
+    return statistics.median(out)
+
+
+# ---------------------------------------------------------------- map
+def walk(n, dim, seed):
+    """Random-walk ReLU descriptors, L2-normalised (the statistics of the Rust bench's)."""
+    rng = np.random.default_rng(seed)
+    state = rng.standard_normal(dim).astype(np.float32)
+    out = np.empty((n, dim), np.float32)
+    for i in range(n):
+        state = 0.97 * state + 0.25 * rng.standard_normal(dim).astype(np.float32)
+        v = np.maximum(state, 0)
+        out[i] = v / np.linalg.norm(v)
+    return out
+
+
+def faiss_rows(n, dim, runs):
+    import faiss
+    faiss.omp_set_num_threads(1)
+    data, queries = walk(n, dim, 1), walk(64, dim, 2)
+    learn = data[: min(n, 10_000)]
+    rows = []
+    stores = [("IndexFlatL2 (exact)", lambda: faiss.IndexFlatL2(dim)),
+              ("PCA248 + SQ8 (as compact)", lambda: faiss.IndexPreTransform(
+                  faiss.PCAMatrix(dim, 248), faiss.IndexScalarQuantizer(248, faiss.ScalarQuantizer.QT_8bit)))]
+    for name, make in stores:
+        index = make()
+        index.train(learn)
+        index.add(data)
+        for batch in (1, 16):
+            per = []
+            for _ in range(runs):
+                t0 = time.perf_counter()
+                for s in range(0, len(queries), batch):
+                    index.search(queries[s:s + batch], 10)
+                per.append((time.perf_counter() - t0) / len(queries) * 1e3)
+            rows.append((name, batch, spread(per)))
+    return rows
+
+
+def rust_map_rows(dim):
+    env = dict(os.environ, MMPLACE_BENCH_DIMS=str(dim), CARGO_TARGET_DIR=str(TARGET))
+    out = subprocess.run(["cargo", "bench", "--locked", "-q", "-p", "mmplace-index", "--bench", "search"],
+                         cwd=ROOT, env=env, check=True, capture_output=True, text=True).stdout
+    rows = []
+    for line in out.splitlines():
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        if len(cells) == 9 and cells[0].isdigit() and cells[6] and cells[5].isdigit():
+            rows.append({"dim": int(cells[0]), "entries": int(cells[1]), "store": cells[2], "bytes": int(cells[3]),
+                         "batch": int(cells[5]), "median": float(cells[6]), "spread": cells[7], "gbs": cells[8]})
+    return rows
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--runs", type=int, default=5)
+    ap.add_argument("--rounds", type=int, default=3, help="alternating tract/onnxruntime rounds")
+    ap.add_argument("--map-dim", type=int, default=2048)
+    args = ap.parse_args()
+    if not MMPLACE.exists():
+        sys.exit(f"{MMPLACE} not found: scripts/bench.sh builds it")
+    rows = []   # (stage, what, ours, peer, peer figure)
+
+    # Heatmap and end to end.
+    p = mmplace_json("bench", "pipeline", "--runs", str(args.runs))[0]
+    h = p["heatmap_fps"]
+    ours_h = fmt(1e3 / h["median"], 1e3 / h["max"], 1e3 / h["min"])
+    if np is not None:
+        peer = fmt(*numpy_heatmap_ms(1024, 64, 8, 64, 768, args.runs))
+        rows.append(("heatmap", "IF frame (1024 × 64 loops × 8 virtual, 2 MiB) → 64 × 768", ours_h,
+                     f"numpy {np.__version__}", peer))
+    else:
+        rows.append(("heatmap", "IF frame → 64 × 768", ours_h, "numpy", "not installed"))
+
+    # Encoder.
+    with tempfile.TemporaryDirectory() as tmp:
+        subprocess.run([str(MMPLACE), "bench", "encoder", "--write-onnx", tmp, "--runs", "1", "--seconds", "0.05"],
+                       check=True, capture_output=True)
+        models = sorted(pathlib.Path(tmp).glob("*.onnx")) + [ROOT / "models" / "mmplace-default.onnx"]
+        try:
+            import onnxruntime as ort
+            peer_name = f"onnxruntime {ort.__version__}"
+        except ImportError:
+            ort = None
+            peer_name = "onnxruntime"
+        for path in models:
+            tract, onnx = [], []
+            for _ in range(args.rounds):
+                tract.append(mmplace_json("bench", "encoder", "--model", str(path), "--runs", str(args.runs))[0]["median_ms"])
+                if ort is not None:
+                    onnx.append(onnxruntime_ms(path, args.runs, 1.0))
+            ours = fmt(*spread(tract))
+            if ort is None:
+                peer = "not installed"
+            else:
+                ratio = statistics.median(t / o for t, o in zip(tract, onnx))
+                peer = f"{fmt(*spread(onnx))}; tract/onnxruntime {ratio:.2f}×"
+            rows.append(("encoder", f"{path.stem}, batch 1", ours, peer_name, peer))
+
+    # Map.
+    try:
+        import faiss  # noqa: F401
+        have_faiss = np is not None
+    except ImportError:
+        have_faiss = False
+    rust = rust_map_rows(args.map_dim)
+    peers = {}
+    if have_faiss:
+        for n in sorted({r["entries"] for r in rust}):
+            for name, batch, s in faiss_rows(n, args.map_dim, args.runs):
+                peers[(n, "exact" if "Flat" in name else "compact", batch)] = (name, s)
+    for r in rust:
+        what = f"{r['entries']} × {r['dim']}-d, {r['store']} ({r['bytes']} B/entry), {r['batch']} quer{'y' if r['batch'] == 1 else 'ies'} at once, top 10"
+        lo, hi = (float(x) for x in r["spread"].split("–"))
+        ours = f"{fmt(r['median'], lo, hi)} per query, {r['gbs']} GB/s"
+        peer = peers.get((r["entries"], r["store"], r["batch"]))
+        rows.append(("map", what, ours, f"faiss {peer[0]}" if peer else "faiss",
+                     f"{fmt(*peer[1])} per query" if peer else "not installed"))
+
+    pf = p["pipeline_fps"]
+    rows.append(("end to end", f"IF frame → heatmap → descriptor → match ({p['map_entries']} entries)",
+                 fmt(1e3 / pf["median"], 1e3 / pf["max"], 1e3 / pf["min"]), "", ""))
+
+    print(f"CPU: {cpu_name()}; one thread; medians of {args.runs} runs (min–max)\n")
+    print("| stage | what | mmplace | peer | peer figure |")
+    print("|---|---|---|---|---|")
+    for r in rows:
+        print("| " + " | ".join(r) + " |")
+
+
+if __name__ == "__main__":
+    main()
