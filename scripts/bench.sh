@@ -7,7 +7,7 @@
 #   bash scripts/bench.sh [--runs 5] [--rounds 3] [--map-dim 2048]
 set -euo pipefail
 cd "$(dirname "$0")/.."
-bash scripts/setup.sh
+bash scripts/setup.sh >&2
 source scripts/env.sh
 venv="${XDG_CACHE_HOME:-$HOME/.cache}/mmplace/tools/bench-py"
 want="numpy==2.2.6 onnxruntime==1.23.2 faiss-cpu==1.12.0"
