@@ -9,7 +9,11 @@ use common::{mmplace, ok};
 use std::path::{Path, PathBuf};
 
 fn model() -> String {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/mmplace-default.onnx").to_str().unwrap().to_string()
+    Path::new(&std::env::var("CARGO_MANIFEST_DIR").unwrap_or_else(|_| env!("CARGO_MANIFEST_DIR").into()))
+        .join("../../models/mmplace-default.onnx")
+        .to_str()
+        .unwrap()
+        .to_string()
 }
 
 fn dataset(dir: &Path) -> PathBuf {

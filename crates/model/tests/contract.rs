@@ -10,7 +10,13 @@ use std::path::Path;
 use tract_onnx::pb;
 
 fn fixture(name: &str) -> Vec<u8> {
-    std::fs::read(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/fixtures/encoder").join(name)).unwrap()
+    // At run time first: a build cache shared by checkouts at other paths would bake in theirs.
+    std::fs::read(
+        Path::new(&std::env::var("CARGO_MANIFEST_DIR").unwrap_or_else(|_| env!("CARGO_MANIFEST_DIR").into()))
+            .join("../../tests/fixtures/encoder")
+            .join(name),
+    )
+    .unwrap()
 }
 
 fn npy(name: &str) -> Vec<f32> {

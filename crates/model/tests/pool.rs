@@ -130,7 +130,10 @@ fn edit(arch: &Architecture, change: impl FnOnce(&mut pb::GraphProto)) -> Vec<u8
 
 #[test]
 fn a_model_written_by_the_onnx_package_gets_the_fused_pools_too() {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/fixtures/encoder/tiny_encoder.onnx");
+    let path = std::path::Path::new(
+        &std::env::var("CARGO_MANIFEST_DIR").unwrap_or_else(|_| env!("CARGO_MANIFEST_DIR").into()),
+    )
+    .join("../../tests/fixtures/encoder/tiny_encoder.onnx");
     let ops = Encoder::from_onnx_bytes(&std::fs::read(path).unwrap()).unwrap().plan_ops();
     assert!(ops.iter().any(|o| o == "BlockMaxPool"), "{ops:?}");
     assert!(!ops.iter().any(|o| o == "OptMaxPool" || o == "MaxPool"), "{ops:?}");

@@ -16,5 +16,8 @@ pub fn ok(o: &Output) {
 
 /// A file under `tests/fixtures/` at the workspace root.
 pub fn fixture(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/fixtures").join(name)
+    // At run time first: a build cache shared by checkouts at other paths would bake in theirs.
+    Path::new(&std::env::var("CARGO_MANIFEST_DIR").unwrap_or_else(|_| env!("CARGO_MANIFEST_DIR").into()))
+        .join("../../tests/fixtures")
+        .join(name)
 }
