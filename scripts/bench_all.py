@@ -102,7 +102,7 @@ def onnxruntime_ms(path, runs, seconds):
 
 # ---------------------------------------------------------------- map
 def walk(n, dim, seed):
-    """Random-walk ReLU descriptors, L2-normalised (the statistics of the Rust bench's)."""
+    """Random-walk ReLU descriptors, L2-normalised: the Rust bench's recipe (another generator)."""
     rng = np.random.default_rng(seed)
     state = rng.standard_normal(dim).astype(np.float32)
     out = np.empty((n, dim), np.float32)
@@ -113,16 +113,19 @@ def walk(n, dim, seed):
     return out
 
 
-def faiss_rows(n, dim, runs):
+def faiss_rows(n, dim, runs, which):
+    """faiss's stores named in `which` ("exact", "compact"), as the Rust rows have them."""
     import faiss
     faiss.omp_set_num_threads(1)
     data, queries = walk(n, dim, 1), walk(64, dim, 2)
     learn = data[: min(n, 10_000)]
     rows = []
-    stores = [("IndexFlatL2 (exact)", lambda: faiss.IndexFlatL2(dim)),
-              ("PCA248 + SQ8 (as compact)", lambda: faiss.IndexPreTransform(
+    stores = [("exact", "IndexFlatL2 (exact)", lambda: faiss.IndexFlatL2(dim)),
+              ("compact", "PCA248 + SQ8 (as compact)", lambda: faiss.IndexPreTransform(
                   faiss.PCAMatrix(dim, 248), faiss.IndexScalarQuantizer(248, faiss.ScalarQuantizer.QT_8bit)))]
-    for name, make in stores:
+    for store, name, make in stores:
+        if store not in which:
+            continue
         index = make()
         index.train(learn)
         index.add(data)
@@ -133,7 +136,7 @@ def faiss_rows(n, dim, runs):
                 for s in range(0, len(queries), batch):
                     index.search(queries[s:s + batch], 10)
                 per.append((time.perf_counter() - t0) / len(queries) * 1e3)
-            rows.append((name, batch, spread(per)))
+            rows.append((store, name, batch, spread(per)))
     return rows
 
 
@@ -144,9 +147,13 @@ def rust_map_rows(dim):
     rows = []
     for line in out.splitlines():
         cells = [c.strip() for c in line.strip("|").split("|")]
-        if len(cells) == 9 and cells[0].isdigit() and cells[6] and cells[5].isdigit():
-            rows.append({"dim": int(cells[0]), "entries": int(cells[1]), "store": cells[2], "bytes": int(cells[3]),
-                         "batch": int(cells[5]), "median": float(cells[6]), "spread": cells[7], "gbs": cells[8]})
+        if len(cells) != 9 or not cells[0].isdigit():
+            continue
+        row = {"dim": int(cells[0]), "entries": int(cells[1]), "store": cells[2], "bytes": int(cells[3]),
+               "mb": cells[4], "batch": int(cells[5]) if cells[5].isdigit() else None, "note": cells[6]}
+        if row["batch"] is not None:
+            row.update(median=float(cells[6]), spread=cells[7], gbs=cells[8])
+        rows.append(row)
     return rows
 
 
@@ -205,10 +212,16 @@ def main():
     rust = rust_map_rows(args.map_dim)
     peers = {}
     if have_faiss:
+        # Only what the Rust bench ran (it skips the exact store where it would not fit).
         for n in sorted({r["entries"] for r in rust}):
-            for name, batch, s in faiss_rows(n, args.map_dim, args.runs):
-                peers[(n, "exact" if "Flat" in name else "compact", batch)] = (name, s)
+            which = {r["store"] for r in rust if r["entries"] == n and r["batch"] is not None}
+            for store, name, batch, s in faiss_rows(n, args.map_dim, args.runs, which):
+                peers[(n, store, batch)] = (name, s)
     for r in rust:
+        if r["batch"] is None:
+            rows.append(("map", f"{r['entries']} × {r['dim']}-d, {r['store']} ({r['bytes']} B/entry, {r['mb']} MB)",
+                         r["note"], "", ""))
+            continue
         what = f"{r['entries']} × {r['dim']}-d, {r['store']} ({r['bytes']} B/entry), {r['batch']} quer{'y' if r['batch'] == 1 else 'ies'} at once, top 10"
         lo, hi = (float(x) for x in r["spread"].split("–"))
         ours = f"{fmt(r['median'], lo, hi)} per query, {r['gbs']} GB/s"

@@ -54,3 +54,33 @@ fn zero_epochs_write_the_seeds_untrained_model_with_the_chosen_input_scale() {
     let (a, b) = (embed(&log), embed(&linear));
     assert!(a.iter().zip(&b).any(|(p, q)| (p - q).abs() > 1e-3));
 }
+
+#[test]
+fn a_world_given_twice_is_refused_before_any_reading() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    std::fs::create_dir(&data).unwrap();
+    let out = dir.path().join("m.onnx");
+    let (d, o) = (data.to_str().unwrap(), out.to_str().unwrap());
+    // The training sequence again as an extra world, and an extra world held out too.
+    for extra in [
+        &["--extra-train-dataset", d, "--extra-train-sequences", "0"][..],
+        &[
+            "--extra-train-dataset",
+            d,
+            "--extra-train-sequences",
+            "3",
+            "--held-out-dataset",
+            d,
+            "--held-out-sequences",
+            "3",
+        ],
+    ] {
+        let o =
+            mmplace(&[&["train", "--dataset", d, "--sequence", "0", "--epochs", "1", "--out", o][..], extra].concat());
+        assert!(!o.status.success());
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains("is given twice"), "{err}");
+        assert!(!out.exists());
+    }
+}

@@ -17,7 +17,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-pub use npy::{heatmap_from_npy_bytes, read_heatmap, write_npy_f32, write_npy_f64};
+pub use npy::{heatmap_from_npy_bytes, read_heatmap, write_npy_f32, write_npy_f32_iter, write_npy_f64};
 
 /// What is wrong with a dataset.
 #[derive(Debug, Error)]

@@ -16,6 +16,19 @@ pub fn write_npy_f32(w: &mut dyn std::io::Write, shape: &[u64], values: &[f32]) 
     npy.finish()
 }
 
+/// Write a float32 array of `shape` as NumPy `.npy` (C order) from values produced one by one
+/// (an array too big to hold twice).
+pub fn write_npy_f32_iter(
+    w: &mut dyn std::io::Write,
+    shape: &[u64],
+    values: impl IntoIterator<Item = f32>,
+) -> std::io::Result<()> {
+    use npyz::WriterBuilder;
+    let mut npy = npyz::WriteOptions::<f32>::new().default_dtype().shape(shape).writer(w).begin_nd()?;
+    npy.extend(values)?;
+    npy.finish()
+}
+
 /// Write a float64 array of `shape` as NumPy `.npy` (C order).
 pub fn write_npy_f64(w: &mut dyn std::io::Write, shape: &[u64], values: &[f64]) -> std::io::Result<()> {
     use npyz::WriterBuilder;

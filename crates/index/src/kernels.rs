@@ -174,15 +174,9 @@ impl CompactQuery {
         }
         let tail = it.remainder().to_vec();
         let half = (tail.len() >= 8).then(|| i16x8::from(<[i16; 8]>::try_from(&tail[..8]).expect("8 values")));
-        CompactQuery {
-            weights,
-            base: base as f32,
-            chunks,
-            half,
-            tail,
-            scale: scale as f32,
-            slack: (2.0 * one_side) as f32,
-        }
+        // A query the bound cannot cover (never, for finite inputs) is scored in f32 throughout.
+        let slack = if (2.0 * one_side).is_finite() { (2.0 * one_side) as f32 } else { f32::INFINITY };
+        CompactQuery { weights, base: base as f32, chunks, half, tail, scale: scale as f32, slack }
     }
 
     /// Σ c·q in integers (one entry's codes).
@@ -253,11 +247,14 @@ struct Shortlist {
     /// integer distance plus the slack (infinite until K are kept).
     bound: f32,
     candidates: Vec<(f32, usize)>,
+    /// Candidate count at which the list is pruned; it doubles when pruning frees too little,
+    /// so many entries inside the slack (a radar standing still) cost linear time, not quadratic.
+    prune_at: usize,
 }
 
 impl Shortlist {
     fn new(k: usize, slack: f32) -> Self {
-        Shortlist { top: TopK::new(k), slack, bound: f32::INFINITY, candidates: Vec::new() }
+        Shortlist { top: TopK::new(k), slack, bound: f32::INFINITY, candidates: Vec::new(), prune_at: 4 * k + 64 }
     }
 
     #[inline]
@@ -270,10 +267,10 @@ impl Shortlist {
         self.bound = self.top.worst().map_or(f32::INFINITY, |w| w + self.slack);
         if approx <= self.bound {
             self.candidates.push((approx, i));
-            // Drop what the bound has since passed, so the list stays short.
-            if self.candidates.len() >= 4 * self.top.k + 64 {
+            if self.candidates.len() >= self.prune_at {
                 let bound = self.bound;
                 self.candidates.retain(|&(d, _)| d <= bound);
+                self.prune_at = self.prune_at.max(2 * self.candidates.len());
             }
         }
     }
@@ -291,7 +288,11 @@ pub fn compact_scan(
 ) {
     let Some(first) = queries.first() else { return };
     let dims = first.weights.len();
-    let mut lists: Vec<Shortlist> = tops.iter().zip(queries).map(|(t, q)| Shortlist::new(t.k, q.slack)).collect();
+    // Both forms end with (base + energy) − 2·dot, whose rounding scales with the energy too.
+    let max_energy = energy.iter().fold(0.0f32, |m, &e| m.max(e.abs()));
+    let energy_slack = 4.0 * f32::EPSILON * max_energy;
+    let mut lists: Vec<Shortlist> =
+        tops.iter().zip(queries).map(|(t, q)| Shortlist::new(t.k, q.slack + energy_slack)).collect();
     let mut score = |i: usize| {
         let c = &codes[i * dims..(i + 1) * dims];
         for (q, list) in queries.iter().zip(lists.iter_mut()) {
@@ -413,6 +414,8 @@ mod tests {
                     CompactQuery::new(&y, &low, &step, 0.0)
                 })
                 .collect();
+            // A query at code 0 of every component: no weight, all of the distance in the energies.
+            queries.push(CompactQuery::new(&low, &low, &step, 0.0));
             for e in 0..3 {
                 let y: Vec<f32> = (0..dims)
                     .map(|d| low[d] + step[d] * (f32::from(codes[e * dims + d]) + (0.3 * next()) as f32))

@@ -56,9 +56,12 @@ fn main() -> TractResult<()> {
             state.run_plan_with_eval(tvec!(input.clone().into()), |ctx, st, node, inputs| {
                 let t = Instant::now();
                 let r = tract_onnx::tract_core::plan::eval(ctx, st, node, inputs);
-                let e = per_node
-                    .entry(node.id)
-                    .or_insert_with(|| (format!("{} {}", node.name, node.op().name()), Duration::ZERO));
+                let e = per_node.entry(node.id).or_insert_with(|| {
+                    // The op's own account of itself names the matmul kernel tract picked.
+                    let info = node.op().info().unwrap_or_default().join("; ");
+                    let info = if info.is_empty() { String::new() } else { format!("  [{info}]") };
+                    (format!("{} {}{info}", node.name, node.op().name()), Duration::ZERO)
+                });
                 e.1 += t.elapsed();
                 r
             })?;

@@ -13,7 +13,7 @@ use mmplace_model::{Encoder, prepare_input};
 use rayon::prelude::*;
 
 use crate::commands::eval::IndexArg;
-use crate::output::{write_bytes, write_npy_f32, write_npy_f64};
+use crate::output::{write_atomic, write_bytes, write_npy_f64};
 use crate::pipeline::{bar, embed_all, from_capture, load_encoder};
 
 /// Where frames come from.
@@ -52,17 +52,30 @@ pub struct ExportArgs {
     out: PathBuf,
 }
 
-/// Run `mmplace index export`.
+/// Run `mmplace index export`. `export.json` is written last, as the set's manifest: a
+/// directory without it (a run that failed part-way) is not a complete export.
 pub fn run_export(args: ExportArgs) -> Result<()> {
     let bytes = std::fs::read(&args.map).with_context(|| format!("reading {}", args.map.display()))?;
     let map = MapIndex::from_bytes(&bytes).with_context(|| format!("{}", args.map.display()))?;
     let (n, dim) = (map.len(), map.dim());
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
-    let mut descriptors = Vec::with_capacity(n * dim);
+    let manifest = args.out.join("export.json");
+    match std::fs::remove_file(&manifest) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+            return Err(e).with_context(|| format!("removing the old {}", manifest.display()));
+        }
+        _ => {}
+    }
+    // Row by row: a compact map's decoded descriptors may be far larger than the map.
+    let descriptors = args.out.join("descriptors.npy");
+    write_atomic(&descriptors, |w| {
+        let rows = (0..n).flat_map(|i| map.descriptor(i).into_iter().flatten());
+        Ok(mmplace_dataset::write_npy_f32_iter(w, &[n as u64, dim as u64], rows)?)
+    })
+    .with_context(|| format!("writing {}", descriptors.display()))?;
     let mut poses = Vec::with_capacity(n * 3);
     let mut csv = String::from("entry,sequence,frame,x_m,y_m,yaw_deg\n");
     for (i, place) in map.places().iter().enumerate() {
-        descriptors.extend(map.descriptor(i).context("an entry without a descriptor")?);
         let p = place.pose;
         poses.extend([p.x_m, p.y_m, p.yaw_deg]);
         csv.push_str(&format!(
@@ -74,7 +87,6 @@ pub fn run_export(args: ExportArgs) -> Result<()> {
             p.yaw_deg
         ));
     }
-    write_npy_f32(&args.out.join("descriptors.npy"), &[n as u64, dim as u64], &descriptors)?;
     write_npy_f64(&args.out.join("poses.npy"), &[n as u64, 3], &poses)?;
     write_bytes(&args.out.join("places.csv"), csv.as_bytes())?;
     let about = serde_json::json!({
@@ -85,12 +97,12 @@ pub fn run_export(args: ExportArgs) -> Result<()> {
         "descriptors": if map.is_compact() {
             "the compact codes decoded and mapped back from the PCA subspace; the map's own distances also add each entry's dropped residual energy"
         } else {
-            "as stored: L2-normalised, compare by Euclidean distance"
+            "as stored (the encoder's L2-normalised descriptors); compare by Euclidean distance"
         },
         "encoder": map.encoder().map(|e| serde_json::json!({ "key": e.key, "label": e.label })),
         "files": ["descriptors.npy", "poses.npy", "places.csv"],
     });
-    write_bytes(&args.out.join("export.json"), serde_json::to_string_pretty(&about)?.as_bytes())?;
+    write_bytes(&manifest, serde_json::to_string_pretty(&about)?.as_bytes())?;
     eprintln!("{n} entries of {dim} values written to {}", args.out.display());
     Ok(())
 }

@@ -226,6 +226,48 @@ fn held_out_worlds(args: &TrainArgs, arch: &Architecture) -> Result<Vec<HeldOut>
 /// frames of different worlds are always negatives of each other and never positives.
 const WORLD_SPACING_M: f64 = 1.0e6;
 
+/// Every pose of every training world must lie this close to its own origin (m), so that the
+/// shifted worlds stay [`WORLD_SPACING_M`] minus twice this apart.
+const WORLD_REACH_M: f64 = 0.4 * WORLD_SPACING_M;
+
+/// The worlds a run trains and selects on, in order, as `dataset#sequence` with canonical paths:
+/// kept in the model's training report, and compared when a checkpoint is resumed.
+fn data_sources(args: &TrainArgs) -> Result<Vec<String>> {
+    let canon = |p: &Path| std::fs::canonicalize(p).with_context(|| format!("{} cannot be opened", p.display()));
+    let mut sources = vec![format!("train {}#{}", canon(&args.dataset)?.display(), args.sequence)];
+    for root in &args.extra_train_dataset {
+        for n in &args.extra_train_sequences {
+            sources.push(format!("train {}#{n}", canon(root)?.display()));
+        }
+    }
+    if let Some(root) = &args.held_out_dataset {
+        for n in &args.held_out_sequences {
+            sources.push(format!("select {}#{n}", canon(root)?.display()));
+        }
+    }
+    // A world given twice would be its own negative (or, held out, trained on).
+    let mut seen = std::collections::HashSet::new();
+    for s in &sources {
+        let world = s.split_once(' ').map_or(s.as_str(), |(_, w)| w);
+        if !seen.insert(world.to_string()) {
+            bail!("{world} is given twice (training, extra training and held-out worlds must all differ)");
+        }
+    }
+    Ok(sources)
+}
+
+/// Refuse poses too far out to keep the shifted worlds apart.
+fn check_reach(name: &str, frames: &Frames) -> Result<()> {
+    if let Some(p) = frames.positions.iter().find(|p| p[0].abs() >= WORLD_REACH_M || p[1].abs() >= WORLD_REACH_M) {
+        bail!(
+            "{name}: a pose at ({}, {}) m is farther than {WORLD_REACH_M} m from its origin, too far to keep the training worlds apart",
+            p[0],
+            p[1]
+        );
+    }
+    Ok(())
+}
+
 /// Append the `--extra-train-sequences` to the mining map and the training queries, the k-th
 /// world moved `k × WORLD_SPACING_M` along x.
 fn add_extra_worlds(args: &TrainArgs, arch: &Architecture, data: &mut TrainingSet) -> Result<()> {
@@ -248,9 +290,7 @@ fn add_extra_worlds(args: &TrainArgs, arch: &Architecture, data: &mut TrainingSe
         let shift = WORLD_SPACING_M * (k + 1) as f64;
         for (part, into) in [(&split.database, &mut data.database), (&split.queries, &mut data.train_queries)] {
             let mut frames = load_frames(&seq, &every(part), arch, &from)?;
-            if let Some(far) = frames.positions.iter().find(|p| p[0].abs() >= WORLD_SPACING_M / 2.0) {
-                bail!("{}: a pose at x = {} m is too far out to keep the worlds apart", seq.name, far[0]);
-            }
+            check_reach(&format!("{} of {}", seq.name, root.display()), &frames)?;
             into.positions.extend(frames.positions.iter().map(|p| [p[0] + shift, p[1]]));
             into.inputs.append(&mut frames.inputs);
         }
@@ -295,7 +335,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
 
     if args.epochs == 0 {
         // No data and no checkpoint needed: the random initialisation of this seed, as ONNX.
-        write_model(&args.out, &arch, &TrainState::new(config))?;
+        write_model(&args.out, &arch, &TrainState::new(config), &[])?;
         eprintln!("untrained model (seed {}) written to {}", args.seed, args.out.display());
         return Ok(());
     }
@@ -325,6 +365,23 @@ pub fn run(args: TrainArgs) -> Result<()> {
         }
     };
 
+    let sources = data_sources(&args)?;
+    if state.epochs_done > 0 {
+        // The checkpoint does not record its data; the report written beside the model does.
+        let report = args.out.with_extension("training.json");
+        if let Some(recorded) = std::fs::read(&report)
+            .ok()
+            .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
+            .and_then(|v| v.get("data").cloned())
+            && recorded != serde_json::json!(sources)
+        {
+            bail!(
+                "{} was trained on other worlds ({recorded}, from {}); use the same data, another --checkpoint, or --restart",
+                ckpt.display(),
+                report.display()
+            );
+        }
+    }
     let seq = open_sequence(&args.dataset, args.sequence)?;
     let split = seq.training_split();
     let every = |v: &[usize]| v.iter().copied().step_by(args.frame_stride).collect::<Vec<_>>();
@@ -345,6 +402,10 @@ pub fn run(args: TrainArgs) -> Result<()> {
         validation_queries: load_frames(&seq, &every(&split.validation), &arch, &from)?,
         held_out: held_out_worlds(&args, &arch)?,
     };
+    if !args.extra_train_dataset.is_empty() {
+        check_reach(&seq.name, &data.database)?;
+        check_reach(&seq.name, &data.train_queries)?;
+    }
     add_extra_worlds(&args, &arch, &mut data)?;
 
     while state.epochs_done < state.config.epochs {
@@ -392,7 +453,7 @@ pub fn run(args: TrainArgs) -> Result<()> {
         }
         // Checkpoint first, then the model: a crash between the two loses nothing.
         write_bytes(&ckpt, &state.to_bytes()?)?;
-        write_model(&args.out, &arch, &state)?;
+        write_model(&args.out, &arch, &state, &sources)?;
     }
     let best = state.best.as_ref().map(|b| (b.epoch, b.validation_recall_at_1));
     if let Some((epoch, recall)) = best {
@@ -402,11 +463,12 @@ pub fn run(args: TrainArgs) -> Result<()> {
 }
 
 /// Write the best weights as ONNX and a JSON report beside it.
-fn write_model(out: &Path, arch: &Architecture, state: &TrainState) -> Result<()> {
+fn write_model(out: &Path, arch: &Architecture, state: &TrainState, sources: &[String]) -> Result<()> {
     let bytes = encoder_onnx(arch, state.best_weights())?;
     write_bytes(out, &bytes)?;
     let report = serde_json::json!({
         "config": state.config,
+        "data": sources,
         "epochs_done": state.epochs_done,
         "best_epoch": state.best.as_ref().map(|b| b.epoch),
         "best_validation_recall_at_1": state.best.as_ref().map(|b| b.validation_recall_at_1),
