@@ -100,6 +100,35 @@ def onnxruntime_ms(path, runs, seconds):
     return statistics.median(out)
 
 
+def conv_gflop(h, w, channels, pools):
+    """Multiply-adds ×2 of the encoder's 3×3 convolutions (the rest is noise beside them)."""
+    flop, cin = 0, 1
+    for cout, (ph, pw) in zip(channels, pools):
+        flop += 2 * h * w * cin * cout * 9
+        h, w, cin = h // ph, w // pw, cout
+    return flop / 1e9
+
+
+ARCH_GFLOP = {
+    "default_32x512": conv_gflop(32, 512, [16, 32, 64, 128], [(2, 4), (2, 4), (2, 2), (2, 2)]),
+    "mmplace-default": conv_gflop(32, 512, [16, 32, 64, 128], [(2, 4), (2, 4), (2, 2), (2, 2)]),
+    "paper_64x768": conv_gflop(64, 768, [64, 128, 256, 512], [(2, 4)] * 4),
+}
+
+
+def fma_peak_gflops():
+    """One core's FMA peak (scripts/fma-peak, built for this CPU), or None if it cannot be built."""
+    target = TARGET / "fma-peak"
+    env = dict(os.environ, CARGO_TARGET_DIR=str(target), RUSTFLAGS="-C target-cpu=native")
+    try:
+        subprocess.run(["cargo", "build", "--release", "--locked", "-q", "--manifest-path",
+                        str(ROOT / "scripts" / "fma-peak" / "Cargo.toml")], env=env, check=True, capture_output=True)
+        out = subprocess.run([str(target / "release" / "fma-peak")], check=True, capture_output=True, text=True).stdout
+        return json.loads(out)["gflops"]
+    except (OSError, subprocess.CalledProcessError, ValueError, KeyError):
+        return None
+
+
 # ---------------------------------------------------------------- map
 def walk(n, dim, seed):
     """Random-walk ReLU descriptors, L2-normalised: the Rust bench's recipe (another generator)."""
@@ -179,6 +208,7 @@ def main():
         rows.append(("heatmap", "IF frame → 64 × 768", ours_h, "numpy", "not installed"))
 
     # Encoder.
+    peak = fma_peak_gflops()
     with tempfile.TemporaryDirectory() as tmp:
         subprocess.run([str(MMPLACE), "bench", "encoder", "--write-onnx", tmp, "--runs", "1", "--seconds", "0.05"],
                        check=True, capture_output=True)
@@ -196,6 +226,10 @@ def main():
                 if ort is not None:
                     onnx.append(onnxruntime_ms(path, args.runs, 1.0))
             ours = fmt(*spread(tract))
+            gflop = ARCH_GFLOP.get(path.stem)
+            if gflop and peak:
+                share = gflop / (statistics.median(tract) * 1e-3) / peak
+                ours += f"; {gflop / (statistics.median(tract) * 1e-3):.0f} GFLOP/s, {100 * share:.0f} % of one core's FMA peak"
             if ort is None:
                 peer = "not installed"
             else:
@@ -233,7 +267,8 @@ def main():
     rows.append(("end to end", f"IF frame → heatmap → descriptor → match ({p['map_entries']} entries)",
                  fmt(1e3 / pf["median"], 1e3 / pf["max"], 1e3 / pf["min"]), "", ""))
 
-    print(f"CPU: {cpu_name()}; one thread; medians of {args.runs} runs (min–max)\n")
+    peak_text = f"; one core's FMA peak {peak:.1f} GFLOP/s (scripts/fma-peak)" if peak else ""
+    print(f"CPU: {cpu_name()}; one thread; medians of {args.runs} runs (min–max){peak_text}\n")
     print("| stage | what | mmplace | peer | peer figure |")
     print("|---|---|---|---|---|")
     for r in rows:
