@@ -80,24 +80,10 @@ def numpy_heatmap_ms(samples, loops, virtual, angle_bins, range_bins, runs):
 
 # ---------------------------------------------------------------- encoder
 def onnxruntime_ms(path, runs, seconds):
-    import onnxruntime as ort
-    opts = ort.SessionOptions()
-    opts.intra_op_num_threads = 1
-    opts.inter_op_num_threads = 1
-    sess = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
-    inp = sess.get_inputs()[0]
-    x = (np.arange(int(np.prod(inp.shape[1:]))) % 97 / 97.0).astype(np.float32).reshape([1] + list(inp.shape[1:]))
-    t0 = time.perf_counter()
-    while time.perf_counter() - t0 < seconds / 5:
-        sess.run(None, {inp.name: x})
-    out = []
-    for _ in range(runs):
-        n, t0 = 0, time.perf_counter()
-        while time.perf_counter() - t0 < seconds:
-            sess.run(None, {inp.name: x})
-            n += 1
-        out.append((time.perf_counter() - t0) / n * 1e3)
-    return statistics.median(out)
+    # The same protocol as scripts/bench_encoder_peers.py, which imports onnxruntime on load.
+    sys.path.insert(0, str(ROOT / "scripts"))
+    from bench_encoder_peers import time_onnxruntime
+    return time_onnxruntime(path, runs, seconds)
 
 
 def conv_gflop(h, w, channels, pools):

@@ -315,6 +315,16 @@ pub fn compact_scan(
 mod tests {
     use super::*;
 
+    /// Uniform [0, 1) from a xorshift64 stream: pseudo-random test data without a dependency.
+    fn uniform(mut x: u64) -> impl FnMut() -> f64 {
+        move || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
     #[test]
     fn dot_matches_a_plain_sum_for_every_length() {
         for n in 0..40 {
@@ -328,13 +338,7 @@ mod tests {
     #[test]
     fn compact_distances_match_the_direct_formula_within_their_bound() {
         // Pseudo-random codes, steps and projections; the direct formula in f64 is the reference.
-        let mut x = 0x2545_f491_4f6c_dd1du64;
-        let mut next = move || {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            (x >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut next = uniform(0x2545_f491_4f6c_dd1d);
         for dims in [1usize, 7, 16, 31, 248, 600] {
             let n = 50;
             let step: Vec<f32> = (0..dims).map(|_| (0.001 + 0.01 * next()) as f32).collect();
@@ -370,13 +374,7 @@ mod tests {
     #[test]
     fn integer_scan_returns_exactly_the_f32_top_k() {
         // The reference: every entry scored with the f32 formula, sorted by (distance, index).
-        let mut x = 0x9e37_79b9_7f4a_7c15u64;
-        let mut next = move || {
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            (x >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut next = uniform(0x9e37_79b9_7f4a_7c15);
         // The last case has one weight 10³ times the others, which then round to almost nothing:
         // the integer distances barely see them and only the f32 pass can order those entries.
         for (dims, spread, dominant) in [

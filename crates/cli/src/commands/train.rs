@@ -194,32 +194,44 @@ fn load_frames(seq: &Sequence, indices: &[usize], arch: &Architecture, from: &In
     Ok(Frames { positions, inputs })
 }
 
+/// One world split as `mmplace eval` splits it: its map pass and its revisits, every
+/// `--frame-stride`-th frame, announced as `role`.
+fn load_world(
+    root: &Path,
+    n: usize,
+    role: &str,
+    args: &TrainArgs,
+    arch: &Architecture,
+) -> Result<(String, Frames, Frames)> {
+    let seq = open_sequence(root, n)?;
+    // The share only matters for sequences without recorded passes (real data).
+    let split = seq.test_split(10500.0 / 19000.0);
+    let every = |v: &[usize]| v.iter().copied().step_by(args.frame_stride).collect::<Vec<_>>();
+    eprintln!(
+        "{role} {} of {}: map {}, queries {} (every {} frame{})",
+        seq.name,
+        root.display(),
+        split.database.len(),
+        split.queries.len(),
+        args.frame_stride,
+        if args.frame_stride == 1 { "" } else { "s" }
+    );
+    let from = Inputs::of(&seq, args)?;
+    let database = load_frames(&seq, &every(&split.database), arch, &from)?;
+    let queries = load_frames(&seq, &every(&split.queries), arch, &from)?;
+    Ok((seq.name, database, queries))
+}
+
 /// The held-out validation worlds: map pass against revisits, every `--frame-stride`-th frame.
 fn held_out_worlds(args: &TrainArgs, arch: &Architecture) -> Result<Vec<HeldOut>> {
     let Some(root) = &args.held_out_dataset else { return Ok(vec![]) };
-    let mut out = Vec::new();
-    for &n in &args.held_out_sequences {
-        let seq = open_sequence(root, n)?;
-        // The share only matters for sequences without recorded passes (real data).
-        let split = seq.test_split(10500.0 / 19000.0);
-        let every = |v: &[usize]| v.iter().copied().step_by(args.frame_stride).collect::<Vec<_>>();
-        eprintln!(
-            "held out {} of {}: map {}, queries {} (every {} frame{})",
-            seq.name,
-            root.display(),
-            split.database.len(),
-            split.queries.len(),
-            args.frame_stride,
-            if args.frame_stride == 1 { "" } else { "s" }
-        );
-        let from = Inputs::of(&seq, args)?;
-        out.push(HeldOut {
-            name: seq.name.clone(),
-            database: load_frames(&seq, &every(&split.database), arch, &from)?,
-            queries: load_frames(&seq, &every(&split.queries), arch, &from)?,
-        });
-    }
-    Ok(out)
+    args.held_out_sequences
+        .iter()
+        .map(|&n| {
+            let (name, database, queries) = load_world(root, n, "held out", args, arch)?;
+            Ok(HeldOut { name, database, queries })
+        })
+        .collect()
 }
 
 /// How far apart (m) the training worlds are put: farther than any route is long, so that
@@ -274,23 +286,10 @@ fn add_extra_worlds(args: &TrainArgs, arch: &Architecture, data: &mut TrainingSe
     let worlds =
         args.extra_train_dataset.iter().flat_map(|root| args.extra_train_sequences.iter().map(move |&n| (root, n)));
     for (k, (root, n)) in worlds.enumerate() {
-        let seq = open_sequence(root, n)?;
-        let split = seq.test_split(10500.0 / 19000.0);
-        let every = |v: &[usize]| v.iter().copied().step_by(args.frame_stride).collect::<Vec<_>>();
-        eprintln!(
-            "extra training world {} of {}: map {}, queries {} (every {} frame{})",
-            seq.name,
-            root.display(),
-            split.database.len(),
-            split.queries.len(),
-            args.frame_stride,
-            if args.frame_stride == 1 { "" } else { "s" }
-        );
-        let from = Inputs::of(&seq, args)?;
+        let (name, database, queries) = load_world(root, n, "extra training world", args, arch)?;
         let shift = WORLD_SPACING_M * (k + 1) as f64;
-        for (part, into) in [(&split.database, &mut data.database), (&split.queries, &mut data.train_queries)] {
-            let mut frames = load_frames(&seq, &every(part), arch, &from)?;
-            check_reach(&format!("{} of {}", seq.name, root.display()), &frames)?;
+        for (mut frames, into) in [(database, &mut data.database), (queries, &mut data.train_queries)] {
+            check_reach(&format!("{name} of {}", root.display()), &frames)?;
             into.positions.extend(frames.positions.iter().map(|p| [p[0] + shift, p[1]]));
             into.inputs.append(&mut frames.inputs);
         }
