@@ -97,7 +97,8 @@ def conv_gflop(h, w, channels, pools):
 
 ARCH_GFLOP = {
     "default_32x512": conv_gflop(32, 512, [16, 32, 64, 128], [(2, 4), (2, 4), (2, 2), (2, 2)]),
-    "mmplace-default": conv_gflop(32, 512, [16, 32, 64, 128], [(2, 4), (2, 4), (2, 2), (2, 2)]),
+    # The shipped model: two encoders of the default architecture side by side (models/README.md).
+    "mmplace-default": 2 * conv_gflop(32, 512, [16, 32, 64, 128], [(2, 4), (2, 4), (2, 2), (2, 2)]),
     "paper_64x768": conv_gflop(64, 768, [64, 128, 256, 512], [(2, 4)] * 4),
 }
 

@@ -38,6 +38,9 @@ enum Command {
     /// Map files: build one from a capture or heatmaps with poses; export one as NumPy arrays.
     #[command(subcommand)]
     Index(commands::map::IndexCommand),
+    /// Encoder files: combine several into one ensemble model.
+    #[command(subcommand)]
+    Model(commands::model::ModelCommand),
     /// Match every frame of a capture (or heatmaps) against a map; JSON lines on stdout.
     Query(commands::map::QueryArgs),
     /// Bytes on stdin (DCA1000 frames or the TI demo's UART stream) → one JSON line per frame.
@@ -62,6 +65,7 @@ fn main() -> std::process::ExitCode {
         Command::Eval(args) => commands::eval::run(args),
         Command::Index(commands::map::IndexCommand::Build(args)) => commands::map::run_build(args),
         Command::Index(commands::map::IndexCommand::Export(args)) => commands::map::run_export(args),
+        Command::Model(commands::model::ModelCommand::Concat(args)) => commands::model::run_concat(args),
         Command::Query(args) => commands::map::run_query(args),
         Command::Stream(args) => commands::stream::run(args),
         Command::Demo(args) => commands::demo::run(args),

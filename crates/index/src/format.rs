@@ -212,11 +212,13 @@ impl MapIndex {
                 }
                 let (codes, residual) = code.split_at(n * dims);
                 let residual = f32s(residual, Some(n), "CODE residuals")?;
+                let energy = Compact::energies(codes, step, &residual);
                 Store::Compact(Compact {
                     pca: Pca { dim, mean: mean.to_vec(), components: components.to_vec() },
                     low: low.to_vec(),
                     step: step.to_vec(),
-                    energy: Compact::energies(codes, step, &residual),
+                    max_energy: energy.iter().fold(0.0f32, |m, &e| m.max(e.abs())),
+                    energy,
                     codes: codes.to_vec(),
                     residual,
                 })

@@ -276,20 +276,21 @@ impl Shortlist {
     }
 }
 
-/// Scan 8-bit PCA codes (`dims` per entry, with their [`entry_energy`]) for every query of the
-/// batch: each entry's codes are read once and scored against all queries while in cache, in
-/// integers; the shortlist is then scored in f32.
+/// Scan 8-bit PCA codes (`dims` per entry, with their [`entry_energy`], the largest |energy|
+/// being `max_energy`) for every query of the batch: each entry's codes are read once and scored
+/// against all queries while in cache, in integers; the shortlist is then scored in f32.
 pub fn compact_scan(
     codes: &[u8],
     energy: &[f32],
+    max_energy: f32,
     queries: &[CompactQuery],
     allowed: Option<&[usize]>,
     tops: &mut [TopK],
 ) {
     let Some(first) = queries.first() else { return };
     let dims = first.weights.len();
+    debug_assert!(energy.iter().all(|e| e.abs() <= max_energy), "max_energy must bound every energy");
     // Both forms end with (base + energy) − 2·dot, whose rounding scales with the energy too.
-    let max_energy = energy.iter().fold(0.0f32, |m, &e| m.max(e.abs()));
     let energy_slack = 4.0 * f32::EPSILON * max_energy;
     let mut lists: Vec<Shortlist> =
         tops.iter().zip(queries).map(|(t, q)| Shortlist::new(t.k, q.slack + energy_slack)).collect();
@@ -325,6 +326,10 @@ mod tests {
         }
     }
 
+    fn max_abs(v: &[f32]) -> f32 {
+        v.iter().fold(0.0f32, |m, &e| m.max(e.abs()))
+    }
+
     #[test]
     fn dot_matches_a_plain_sum_for_every_length() {
         for n in 0..40 {
@@ -350,7 +355,7 @@ mod tests {
             let y: Vec<f32> = (0..dims).map(|_| (-1.0 + 2.0 * next()) as f32).collect();
             let q = CompactQuery::new(&y, &low, &step, 0.05);
             let mut tops = [TopK::new(n)];
-            compact_scan(&codes, &energy, std::slice::from_ref(&q), None, &mut tops);
+            compact_scan(&codes, &energy, max_abs(&energy), std::slice::from_ref(&q), None, &mut tops);
             let [top] = tops;
             for m in top.into_sorted() {
                 let i = m.entry;
@@ -424,7 +429,7 @@ mod tests {
             for subset in [None, Some(allowed.as_slice())] {
                 for k in [1usize, 10, 37] {
                     let mut tops: Vec<TopK> = queries.iter().map(|_| TopK::new(k)).collect();
-                    compact_scan(&codes, &energy, &queries, subset, &mut tops);
+                    compact_scan(&codes, &energy, max_abs(&energy), &queries, subset, &mut tops);
                     for (q, top) in queries.iter().zip(tops) {
                         let mut want: Vec<(f32, usize)> = subset
                             .map_or_else(|| (0..n).collect(), |s| s.to_vec())

@@ -94,6 +94,8 @@ pub(crate) struct Compact {
     /// Per entry: Σ (step·code)² + residual, the query-independent part of its distance
     /// (derived from the fields above; not stored in map files).
     pub(crate) energy: Vec<f32>,
+    /// The largest |energy|: the scan's rounding bound scales with it (kept, not rescanned per query).
+    pub(crate) max_energy: f32,
 }
 
 impl Compact {
@@ -106,7 +108,9 @@ impl Compact {
                 .map(|(&v, (&lo, &st))| if st > 0.0 { ((v - lo) / st).round().clamp(0.0, 255.0) as u8 } else { 0 }),
         );
         self.residual.push(residual);
-        self.energy.push(kernels::entry_energy(&self.codes[start..], &self.step, residual));
+        let energy = kernels::entry_energy(&self.codes[start..], &self.step, residual);
+        self.max_energy = self.max_energy.max(energy.abs());
+        self.energy.push(energy);
     }
 
     /// The entry energies of stored codes (a map file keeps the codes and residuals only).
@@ -298,6 +302,7 @@ impl MapIndex {
             codes: Vec::with_capacity(n * dims),
             residual: Vec::with_capacity(n),
             energy: Vec::with_capacity(n),
+            max_energy: 0.0,
         };
         for (y, residual) in &projected {
             c.push_codes(y, *residual);
@@ -362,7 +367,7 @@ impl MapIndex {
                         kernels::CompactQuery::new(&y, &c.low, &c.step, rq)
                     })
                     .collect();
-                kernels::compact_scan(&c.codes, &c.energy, &prepared, allowed, &mut tops);
+                kernels::compact_scan(&c.codes, &c.energy, c.max_energy, &prepared, allowed, &mut tops);
             }
         }
         Ok(tops.into_iter().map(|t| t.into_sorted()).collect())

@@ -99,7 +99,8 @@ fn chunks_of_random_sizes_give_what_one_piece_gives() {
     let mut whole = Pipeline::new(config.clone(), PipelineOptions::default(), Some(embedder())).unwrap();
     let one = run(&mut whole, &[&bytes]);
     assert_eq!(one.indices, (0..FRAMES as u64).collect::<Vec<_>>());
-    assert!(one.descriptors.iter().all(|d| d.len() == 2048));
+    // The shipped model: two 2048-d encoders side by side.
+    assert!(one.descriptors.iter().all(|d| d.len() == 4096));
 
     // With the map of those descriptors attached, each frame's best match is itself at distance ~0.
     let map = map_of(&one, &poses);
@@ -170,12 +171,15 @@ fn maps_remember_their_encoder_and_refuse_another() {
     let seen = run(&mut p, &[&bytes]);
     let map = MapIndex::from_bytes(&map_of(&seen, &poses).to_bytes()).unwrap();
     assert_eq!(map.encoder().unwrap().label, "shipped");
-    // Another encoder with the same descriptor size: random weights of the same architecture.
-    let arch = mmplace_model::onnx_writer::Architecture::default_cpu();
-    let other_bytes =
-        mmplace_model::onnx_writer::encoder_onnx(&arch, &mmplace_model::onnx_writer::random_weights(&arch, 5)).unwrap();
-    let other = Encoder::from_onnx_bytes(&other_bytes).unwrap();
-    assert_eq!(other.contract().descriptor_dim, 2048);
+    // Another encoder with the same descriptor size: random weights of the same two architectures.
+    use mmplace_model::onnx_writer::{Architecture, encoder_onnx, random_weights};
+    let arch = Architecture::default_cpu();
+    let (a, b) = (
+        encoder_onnx(&arch, &random_weights(&arch, 5)).unwrap(),
+        encoder_onnx(&arch, &random_weights(&arch, 6)).unwrap(),
+    );
+    let other = Encoder::from_onnx_bytes(&mmplace_model::ensemble::concat_encoders(&[&a, &b]).unwrap()).unwrap();
+    assert_eq!(other.contract().descriptor_dim, embedder().encoder().contract().descriptor_dim);
     let e = Matcher::new(map.clone(), &other, "random.onnx").unwrap_err();
     assert_eq!(e.kind(), "encoder-mismatch");
     assert!(e.to_string().contains("`shipped`") && e.to_string().contains("`random.onnx`"), "{e}");

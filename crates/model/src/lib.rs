@@ -17,6 +17,7 @@
 //! a direct convolution ([`conv_pool`]).
 
 pub mod conv_pool;
+pub mod ensemble;
 pub mod onnx_writer;
 pub mod pool;
 pub mod pooled;

@@ -247,11 +247,11 @@ fn bad_input_arrives_as_exceptions_with_a_kind() {
         "",
     );
     assert_exception(
-        builder.add(&[f32::NAN; 2048], options(r#"{"x_m": 0, "y_m": 0, "frame": 0, "sequence": "s"}"#)),
+        builder.add(&[f32::NAN; 4096], options(r#"{"x_m": 0, "y_m": 0, "frame": 0, "sequence": "s"}"#)),
         "index",
         "",
     );
-    assert_exception(builder.add(&[0.0; 2048], JsValue::UNDEFINED), "options", "place");
+    assert_exception(builder.add(&[0.0; 4096], JsValue::UNDEFINED), "options", "place");
     let _ = builder.finish(JsValue::UNDEFINED).expect("an empty map");
     assert_exception(builder.finish(JsValue::UNDEFINED), "finished", "already");
     // Inputs that would once have trapped: a huge k, buffers past 2^24 cells, a frame whose size

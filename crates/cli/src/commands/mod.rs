@@ -4,6 +4,7 @@ pub mod demo;
 pub mod eval;
 pub mod heatmap;
 pub mod map;
+pub mod model;
 pub mod pointcloud;
 pub mod preview;
 pub mod radar_config;
