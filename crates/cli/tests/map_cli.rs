@@ -215,18 +215,22 @@ fn a_map_refuses_another_encoder_by_name() {
     let mut build = vec!["index", "build", "--poses", poses.to_str().unwrap(), "--out", map.to_str().unwrap()];
     build.extend_from_slice(&capture);
     ok(&mmplace(&build));
-    // Another encoder of the same descriptor size (random weights, written by `bench`).
+    // Another encoder of the same descriptor size: the default architecture's random weights
+    // (written by `bench`) twice side by side, as the shipped model is two members.
     let models = dir.path().join("models");
     std::fs::create_dir_all(&models).unwrap();
     ok(&mmplace(&["bench", "encoder", "--write-onnx", models.to_str().unwrap(), "--seconds", "0.01"]));
-    let other = models.join("default_32x512.onnx");
-    assert!(other.exists(), "{:?}", std::fs::read_dir(&models).unwrap().collect::<Vec<_>>());
+    let single = models.join("default_32x512.onnx");
+    assert!(single.exists(), "{:?}", std::fs::read_dir(&models).unwrap().collect::<Vec<_>>());
+    let other = models.join("random_pair.onnx");
+    let (s, o) = (single.to_str().unwrap(), other.to_str().unwrap());
+    ok(&mmplace(&["model", "concat", "--member", s, "--member", s, "--out", o]));
     let mut query = vec!["query", "--map", map.to_str().unwrap(), "--model", other.to_str().unwrap()];
     query.extend_from_slice(&capture);
     let o = mmplace(&query);
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("mmplace-default.onnx (shipped)") && err.contains("default_32x512.onnx"), "{err}");
+    assert!(err.contains("mmplace-default.onnx (shipped)") && err.contains("random_pair.onnx"), "{err}");
     assert!(err.contains("cannot be compared"), "{err}");
     let before = std::fs::read(&map).unwrap();
     let mut extend = build.clone();

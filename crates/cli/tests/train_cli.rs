@@ -84,3 +84,35 @@ fn a_world_given_twice_is_refused_before_any_reading() {
         assert!(!out.exists());
     }
 }
+
+#[test]
+fn one_simulated_world_under_two_paths_is_the_same_world() {
+    // Two copies of one benchmark (same generator, preset and seed): a world is named by what it
+    // is, not where it lies, so the copy's sequence 0 is the training world again.
+    let dir = tempfile::tempdir().unwrap();
+    let meta = r#"{"generator_version": "mmplace-sim test", "preset": "standard", "seed": 5, "sequences": []}"#;
+    let (a, b) = (dir.path().join("a"), dir.path().join("copy"));
+    for root in [&a, &b] {
+        std::fs::create_dir(root).unwrap();
+        std::fs::write(root.join("dataset.json"), meta).unwrap();
+    }
+    let out = dir.path().join("m.onnx");
+    let args = [
+        "train",
+        "--dataset",
+        a.to_str().unwrap(),
+        "--extra-train-dataset",
+        b.to_str().unwrap(),
+        "--extra-train-sequences",
+        "0",
+        "--epochs",
+        "1",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    let o = mmplace(&args);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("standard seed 5 (mmplace-sim test)#0 is given twice"), "{err}");
+    assert!(!out.exists());
+}

@@ -306,6 +306,13 @@ impl Sequence {
     }
 }
 
+/// Left in a sequence directory by the simulator while it writes the sequence (and after a
+/// crash): its frames are not all there, so the sequence is refused until it is regenerated.
+pub const GENERATING_MARKER: &str = ".generating";
+/// Written into a sequence directory by the simulator when the sequence is complete; its facts
+/// (passes, offsets) are then in `dataset.json`, written when the whole run ends.
+pub const COMPLETE_MARKER: &str = ".complete";
+
 /// The sequences under `root` (`sequenceN` directories), by N.
 pub fn list_sequences(root: &Path) -> Result<Vec<usize>, DatasetError> {
     let entries = std::fs::read_dir(root).map_err(|source| DatasetError::Io { path: root.into(), source })?;
@@ -332,6 +339,14 @@ pub fn open_sequence(root: &Path, index: usize) -> Result<Sequence, DatasetError
     if !heatmap_dir.is_dir() {
         return Err(DatasetError::Missing(format!("{} is not a directory", heatmap_dir.display())));
     }
+    if dir.join(GENERATING_MARKER).exists() {
+        return Err(DatasetError::Missing(format!(
+            "{} is still being simulated, or its simulation stopped before the end ({} is there): \
+             wait for `mmplace dataset` to finish, or run it again",
+            dir.display(),
+            GENERATING_MARKER
+        )));
+    }
     let text = std::fs::read_to_string(&odometry_path)
         .map_err(|source| DatasetError::Io { path: odometry_path.clone(), source })?;
     let poses = parse_odometry(&text)
@@ -353,6 +368,15 @@ pub fn open_sequence(root: &Path, index: usize) -> Result<Sequence, DatasetError
         });
     }
     let meta = read_meta(root)?.and_then(|all| all.into_iter().find(|m| m.index == index));
+    // A simulated sequence without its facts would silently fall back to the real data's split.
+    if meta.is_none() && dir.join(COMPLETE_MARKER).exists() {
+        return Err(DatasetError::Missing(format!(
+            "{} was simulated, but {} does not describe it: the `mmplace dataset` run that made it has \
+             not finished (or dataset.json was removed); run it again with the same arguments",
+            dir.display(),
+            root.join("dataset.json").display()
+        )));
+    }
     Ok(Sequence { name, dir, frames, unposed_heatmaps: unposed, meta })
 }
 
@@ -515,5 +539,15 @@ mod layout_tests {
         assert_eq!(test.database.len(), 5);
         assert_eq!(test.queries, vec![5, 6, 7, 8]);
         assert_eq!(list_sequences(root.path()).unwrap(), vec![0]);
+
+        // The same sequence as the simulator leaves it while writing it: refused.
+        std::fs::write(seq.join(GENERATING_MARKER), b"").unwrap();
+        let err = open_sequence(root.path(), 0).unwrap_err().to_string();
+        assert!(err.contains("still being simulated") && err.contains("sequence0"), "{err}");
+        // Finished, but the run's dataset.json not written yet: refused, not split in thirds.
+        std::fs::remove_file(seq.join(GENERATING_MARKER)).unwrap();
+        std::fs::write(seq.join(COMPLETE_MARKER), b"marker").unwrap();
+        let err = open_sequence(root.path(), 0).unwrap_err().to_string();
+        assert!(err.contains("does not describe it") && err.contains("dataset.json"), "{err}");
     }
 }

@@ -321,15 +321,9 @@ fn point_clouds_and_their_descriptors_run_in_the_browser() {
         Point { x_m: (r * t.cos()) as f32, y_m: (r * t.sin()) as f32, velocity_m_per_s: 0.0, snr: 1.0 }
     };
     // Points at sector centres ± 2° (6° sectors), so a turn by whole sectors moves whole bins;
-    // drawn by a small xorshift, so that sectors hold different counts (a uniform sector key
-    // would leave the alignment nothing to find).
-    let mut state = 0x9e37_79b9_7f4a_7c15u64;
-    let mut next = move || {
-        state ^= state << 13;
-        state ^= state >> 7;
-        state ^= state << 17;
-        (state >> 11) as f64 / (1u64 << 53) as f64
-    };
+    // drawn at random, so that sectors hold different counts (a uniform sector key would leave
+    // the alignment nothing to find).
+    let mut next = uniform(0x9e37_79b9_7f4a_7c15);
     let scene: Vec<(f64, f64)> =
         (0..150).map(|_| (1.3 + 47.0 * next(), (60.0 * next()).floor() * 6.0 + 3.0 + 4.0 * (next() - 0.5))).collect();
     let params = ScanContextParams::new(50.0);

@@ -308,7 +308,8 @@ pub fn generate_dataset(plan: &DatasetPlan, out: &Path, raw: bool, wanted: Optio
     for sp in &plan.sequences {
         let asked = wanted.is_none_or(|w| w.contains(&sp.index));
         let dir = out.join(sp.name());
-        let marker_path = dir.join(".complete");
+        let marker_path = dir.join(mmplace_dataset::COMPLETE_MARKER);
+        let generating = dir.join(mmplace_dataset::GENERATING_MARKER);
         let marker = completion_marker(sp, raw, &plan.radar, &plan.heatmap);
         let reuse = std::fs::read_to_string(&marker_path).is_ok_and(|m| m == marker);
         // A sequence not asked for stays listed in dataset.json if an earlier run finished it.
@@ -320,6 +321,8 @@ pub fn generate_dataset(plan: &DatasetPlan, out: &Path, raw: bool, wanted: Optio
             (0..seq.frame_count()).map(|k| seq.truth(k)).collect()
         } else {
             let _ = std::fs::remove_file(&marker_path);
+            std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
+            write_bytes(&generating, b"")?;
             let bar =
                 progress.add(ProgressBar::new(seq.frame_count() as u64).with_style(style()).with_prefix(sp.name()));
             let output = SequenceOutput {
@@ -331,6 +334,7 @@ pub fn generate_dataset(plan: &DatasetPlan, out: &Path, raw: bool, wanted: Optio
             let truths = run_sequence(&seq, &output, &bar)?;
             bar.finish();
             write_bytes(&marker_path, marker.as_bytes())?;
+            std::fs::remove_file(&generating).with_context(|| format!("cannot remove {}", generating.display()))?;
             truths
         };
         let map_frames = truths.iter().filter(|t| t.pass == 0).count();

@@ -245,16 +245,15 @@ const WORLD_REACH_M: f64 = 0.4 * WORLD_SPACING_M;
 /// The worlds a run trains and selects on, in order, as `dataset#sequence` with canonical paths:
 /// kept in the model's training report, and compared when a checkpoint is resumed.
 fn data_sources(args: &TrainArgs) -> Result<Vec<String>> {
-    let canon = |p: &Path| std::fs::canonicalize(p).with_context(|| format!("{} cannot be opened", p.display()));
-    let mut sources = vec![format!("train {}#{}", canon(&args.dataset)?.display(), args.sequence)];
+    let mut sources = vec![format!("train {}#{}", world_name(&args.dataset)?, args.sequence)];
     for root in &args.extra_train_dataset {
         for n in &args.extra_train_sequences {
-            sources.push(format!("train {}#{n}", canon(root)?.display()));
+            sources.push(format!("train {}#{n}", world_name(root)?));
         }
     }
     if let Some(root) = &args.held_out_dataset {
         for n in &args.held_out_sequences {
-            sources.push(format!("select {}#{n}", canon(root)?.display()));
+            sources.push(format!("select {}#{n}", world_name(root)?));
         }
     }
     // A world given twice would be its own negative (or, held out, trained on).
@@ -266,6 +265,23 @@ fn data_sources(args: &TrainArgs) -> Result<Vec<String>> {
         }
     }
     Ok(sources)
+}
+
+/// What a dataset is, independent of where it lies: a simulated one by its generator, preset
+/// and seed (so a checkpoint resumes on another machine's copy, and one benchmark under two
+/// paths is caught as the same), a real one by its full path.
+fn world_name(root: &Path) -> Result<String> {
+    let canonical = std::fs::canonicalize(root).with_context(|| format!("{} cannot be opened", root.display()))?;
+    let path = canonical.join("dataset.json");
+    match std::fs::read_to_string(&path) {
+        Ok(text) => {
+            let doc: mmplace_dataset::DatasetMeta =
+                serde_json::from_str(&text).with_context(|| format!("reading {}", path.display()))?;
+            Ok(format!("{} seed {} ({})", doc.preset, doc.seed, doc.generator_version))
+        }
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(canonical.display().to_string()),
+        Err(e) => Err(e).with_context(|| format!("reading {}", path.display())),
+    }
 }
 
 /// Refuse poses too far out to keep the shifted worlds apart.

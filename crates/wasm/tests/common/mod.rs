@@ -80,17 +80,23 @@ pub fn assert_descriptor_close(what: &str, got: &[f32], want: &[f32]) {
     }
 }
 
+/// Uniform [0, 1) from a 64-bit LCG seeded with `seed`: the suites' test data, the same in
+/// native code and in the browser, without a dependency.
+pub fn uniform(seed: u64) -> impl FnMut() -> f64 {
+    let mut state = seed;
+    move || {
+        state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
 /// One sweep of a turntable over a scene of point targets, rendered analytically (the
 /// 8-element array's factor in sin θ, a Gaussian in range): the heatmaps (64 × 768) and the
 /// turntable's angle of each. Deterministic, so native code and the browser render the same.
 pub fn turntable_sweep() -> Vec<(Vec<f32>, f64)> {
     const A: usize = 64;
     const R: usize = 768;
-    let mut state = 12345u64;
-    let mut next = || {
-        state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-        (state >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut next = uniform(12345);
     let targets: Vec<(f64, f64, f64)> =
         (0..60).map(|_| (20.0 + 480.0 * next(), -175.0 + 350.0 * next(), 0.2 + next())).collect();
     // −90° to +90°: accelerating, cruising at 15° a frame, braking, then resting at the stop.
