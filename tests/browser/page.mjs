@@ -111,7 +111,7 @@ await test('the shipped sample: every frame finds its own place, with the heatma
     assert.equal(r.matches[0].sequence, 'fixture');
     assert.ok(r.matches[0].distance < 1e-3 && r.matches[1].distance > 0.01, JSON.stringify(r.matches.slice(0, 2)));
   }
-  assert.match(await page.textContent('#map-info'), /3 places, 2048-d/);
+  assert.match(await page.textContent('#map-info'), /3 places, 4096-d/);
   assert.equal(await page.locator('#matches tr').count(), 3, 'the top matches of the last frame are listed');
   // The heatmap canvas holds the frame (not blank): some pixel differs from the first.
   const varied = await page.evaluate(() => {
@@ -249,10 +249,10 @@ await test('turntable: a sweeping capture stitches into panoramas, drawn as they
   assert.ok(pans.length >= Math.floor(frames / 20) - 1 && pans.length >= 2, JSON.stringify(pans));
   for (const p of pans) {
     assert.ok(p.frames >= 12 && Math.abs(p.spanDeg - 180) < 20, JSON.stringify(p));
-    assert.equal(p.descriptorDim, 6144, 'the shipped encoder over the 96 panorama rows');
+    assert.equal(p.descriptorDim, 12288, 'the shipped encoder (two members of 128 channels × 6 × 8) over the 96 panorama rows');
   }
   assert.equal(await page.isHidden('#panorama-figure'), false);
-  assert.match(await page.textContent('#panorama-caption'), new RegExp(`panorama ${pans.length}: .* over \\d+° \\(RP-HC\\), 6144-d`));
+  assert.match(await page.textContent('#panorama-caption'), new RegExp(`panorama ${pans.length}: .* over \\d+° \\(RP-HC\\), 12288-d`));
   const size = await page.evaluate(() => [document.getElementById('panorama').width, document.getElementById('panorama').height]);
   assert.deepEqual(size, [512, 96]);
   await page.screenshot({ path: path.join(shots, 'panorama.png'), fullPage: true });

@@ -111,4 +111,12 @@ fn dataset_has_the_millisonic_layout_and_is_reused() {
     let before = std::fs::metadata(out.join("sequence4/heatmap/00000.npy")).unwrap().modified().unwrap();
     ok(&mmplace(&args));
     assert_eq!(before, std::fs::metadata(out.join("sequence4/heatmap/00000.npy")).unwrap().modified().unwrap());
+    // The in-progress marker is gone once a sequence is complete, and a run that stopped between
+    // the two markers is mended by the next one instead of refused for good.
+    let generating = out.join("sequence4").join(mmplace_dataset::GENERATING_MARKER);
+    assert!(!generating.exists());
+    std::fs::write(&generating, b"").unwrap();
+    ok(&mmplace(&args));
+    assert!(!generating.exists());
+    assert_eq!(before, std::fs::metadata(out.join("sequence4/heatmap/00000.npy")).unwrap().modified().unwrap());
 }

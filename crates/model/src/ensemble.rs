@@ -29,15 +29,21 @@ const OUTPUT: &str = "descriptor";
 /// (If / Loop bodies, which would need their names rewritten too).
 pub fn concat_encoders(members: &[&[u8]]) -> Result<Vec<u8>, ModelError> {
     if members.len() < 2 {
-        return Err(ModelError::Contract(format!("an ensemble needs at least two members, got {}", members.len())));
+        return Err(ModelError::Input(format!("an ensemble needs at least two members, got {}", members.len())));
     }
     let contracts = members
         .iter()
         .enumerate()
         .map(|(k, bytes)| {
-            Encoder::from_onnx_bytes(bytes)
-                .map(|e| e.contract())
-                .map_err(|e| ModelError::Contract(format!("member {}: {e}", k + 1)))
+            Encoder::from_onnx_bytes(bytes).map(|e| e.contract()).map_err(|e| {
+                let member = k + 1;
+                match e {
+                    ModelError::Load(m) => ModelError::Load(format!("member {member}: {m}")),
+                    ModelError::Contract(m) => ModelError::Contract(format!("member {member}: {m}")),
+                    ModelError::Input(m) => ModelError::Input(format!("member {member}: {m}")),
+                    ModelError::Run(m) => ModelError::Run(format!("member {member}: {m}")),
+                }
+            })
         })
         .collect::<Result<Vec<_>, _>>()?;
     let first = contracts[0];
@@ -78,10 +84,21 @@ pub fn concat_encoders(members: &[&[u8]]) -> Result<Vec<u8>, ModelError> {
         }
     }
 
+    // Below opset 7 a Mul by a scalar needs `broadcast`, and below IR 4 every initialiser must
+    // also be a graph input: neither is worth supporting for a new model.
+    let default_opset = models[0].opset_import.iter().find(|o| o.domain.is_empty() || o.domain == "ai.onnx");
+    if default_opset.is_some_and(|o| o.version < 7) {
+        return Err(ModelError::Contract(format!(
+            "the members use ONNX opset {}; an ensemble needs opset 7 or later",
+            default_opset.map_or(0, |o| o.version)
+        )));
+    }
+    let ir_version = models.iter().map(|m| m.ir_version).max().unwrap_or(0).max(4);
+    let opset_import = models[0].opset_import.clone();
+
     let mut graph = pb::GraphProto { name: "mmplace_encoder_ensemble".into(), ..Default::default() };
     let mut branch_outputs = Vec::new();
     let mut shared_input = None;
-    let (ir_version, opset_import) = (models[0].ir_version, models[0].opset_import.clone());
     for (k, model) in models.into_iter().enumerate() {
         let member = k + 1;
         let g = model.graph.ok_or_else(|| ModelError::Load(format!("member {member} has no graph")))?;
@@ -120,7 +137,9 @@ pub fn concat_encoders(members: &[&[u8]]) -> Result<Vec<u8>, ModelError> {
             }
             node.input = node.input.iter().map(|n| rename(n)).collect();
             node.output = node.output.iter().map(|n| rename(n)).collect();
-            node.name = rename(&node.name);
+            if !node.name.is_empty() {
+                node.name = format!("m{member}/{}", node.name);
+            }
             graph.node.push(node);
         }
         for mut init in g.initializer {
@@ -168,8 +187,9 @@ pub fn concat_encoders(members: &[&[u8]]) -> Result<Vec<u8>, ModelError> {
     let model = pb::ModelProto {
         ir_version,
         opset_import,
-        producer_name: "mmplace".into(),
-        producer_version: env!("CARGO_PKG_VERSION").into(),
+        // No version: the bytes (whose SHA-256 keys every map) depend on the members alone, so
+        // the same members combined by another release make the same model.
+        producer_name: "mmplace model concat".into(),
         graph: Some(graph),
         ..Default::default()
     };

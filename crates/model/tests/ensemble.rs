@@ -161,5 +161,41 @@ fn members_that_cannot_share_an_input_are_refused() {
     last.op_type = "Mul".into();
     let broken = model.encode_to_vec();
     let err = concat_encoders(&[&a, &a, &broken]).unwrap_err().to_string();
-    assert!(err.contains("member 3"), "{err}");
+    assert!(err.contains("member 3") && err.contains("L2-normalised"), "{err}");
+
+    // Members of different opsets cannot share one graph.
+    let mut model = tract_onnx::pb::ModelProto::decode(&a[..]).unwrap();
+    model.opset_import[0].version = 14;
+    let newer = model.encode_to_vec();
+    assert!(Encoder::from_onnx_bytes(&newer).is_ok(), "opset 14 alone is a fine encoder");
+    let err = concat_encoders(&[&a, &newer]).unwrap_err().to_string();
+    assert!(err.contains("member 2 imports opsets") && err.contains("14"), "{err}");
+
+    // A node with a subgraph (an If) is refused by name.
+    let mut model = tract_onnx::pb::ModelProto::decode(&a[..]).unwrap();
+    let graph = model.graph.as_mut().unwrap();
+    graph.node[0].attribute.push(tract_onnx::pb::AttributeProto {
+        name: "then_branch".into(),
+        g: Some(tract_onnx::pb::GraphProto::default()),
+        ..Default::default()
+    });
+    let err = concat_encoders(&[&a, &model.encode_to_vec()]).unwrap_err().to_string();
+    assert!(err.contains("member 2") && err.contains("subgraph"), "{err}");
+}
+
+#[test]
+fn the_same_members_give_the_same_bytes() {
+    // The model's SHA-256 keys every map: combining the same members again must not change it.
+    let arch = small(false, InputScale::LogOverMean, vec![(2, 4), (2, 2), (2, 2)]);
+    let (a, b) = (
+        encoder_onnx(&arch, &random_weights(&arch, 1)).unwrap(),
+        encoder_onnx(&arch, &random_weights(&arch, 2)).unwrap(),
+    );
+    let once = concat_encoders(&[&a, &b]).unwrap();
+    assert_eq!(once, concat_encoders(&[&a, &b]).unwrap());
+    use prost::Message;
+    let model = tract_onnx::pb::ModelProto::decode(&once[..]).unwrap();
+    assert!(model.producer_version.is_empty(), "{}", model.producer_version);
+    // Swapping the members is another model (the descriptor's halves swap).
+    assert_ne!(once, concat_encoders(&[&b, &a]).unwrap());
 }

@@ -305,6 +305,7 @@ pub fn generate_dataset(plan: &DatasetPlan, out: &Path, raw: bool, wanted: Optio
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     let progress = MultiProgress::new();
     let mut records = Vec::new();
+    let mut facts_removed = false;
     for sp in &plan.sequences {
         let asked = wanted.is_none_or(|w| w.contains(&sp.index));
         let dir = out.join(sp.name());
@@ -318,8 +319,22 @@ pub fn generate_dataset(plan: &DatasetPlan, out: &Path, raw: bool, wanted: Optio
         }
         let seq = Sequence::new(&sp.spec, &plan.radar, FrontEndSpec::default(), plan.device_seed)?;
         let truths = if reuse {
+            // Left by a run that stopped between writing the marker and removing this.
+            if generating.exists() {
+                std::fs::remove_file(&generating).with_context(|| format!("cannot remove {}", generating.display()))?;
+            }
             (0..seq.frame_count()).map(|k| seq.truth(k)).collect()
         } else {
+            if !facts_removed {
+                // The old dataset.json would describe the new sequences with another run's facts
+                // until this run ends (or for good, should it fail): gone until it is rewritten,
+                // so the sequences are refused meanwhile.
+                let facts = out.join("dataset.json");
+                if facts.exists() {
+                    std::fs::remove_file(&facts).with_context(|| format!("cannot remove {}", facts.display()))?;
+                }
+                facts_removed = true;
+            }
             let _ = std::fs::remove_file(&marker_path);
             std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
             write_bytes(&generating, b"")?;

@@ -277,6 +277,10 @@ fn world_name(root: &Path) -> Result<String> {
         Ok(text) => {
             let doc: mmplace_dataset::DatasetMeta =
                 serde_json::from_str(&text).with_context(|| format!("reading {}", path.display()))?;
+            // A hand-written dataset.json (a real dataset's roles, say) names no generator.
+            if doc.generator_version.is_empty() || doc.preset.is_empty() {
+                return Ok(canonical.display().to_string());
+            }
             Ok(format!("{} seed {} ({})", doc.preset, doc.seed, doc.generator_version))
         }
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(canonical.display().to_string()),
