@@ -19,22 +19,28 @@ fn arch(range_bins: usize) -> Architecture {
     }
 }
 
+/// A random encoder over `range_bins` columns written to `path`.
+fn write_member(path: &std::path::Path, range_bins: usize, seed: u64) {
+    std::fs::write(path, encoder_onnx(&arch(range_bins), &random_weights(&arch(range_bins), seed)).unwrap()).unwrap();
+}
+
+/// `mmplace model concat` of `members` into `out`.
+fn concat(members: &[&std::path::Path], out: &std::path::Path) -> std::process::Output {
+    let mut args = vec!["model".to_string(), "concat".into()];
+    for m in members {
+        args.extend(["--member".into(), m.to_str().unwrap().to_string()]);
+    }
+    args.extend(["--out".into(), out.to_str().unwrap().to_string()]);
+    mmplace(&args.iter().map(String::as_str).collect::<Vec<_>>())
+}
+
 #[test]
 fn concat_writes_one_model_with_both_members_descriptors() {
     let dir = tempfile::tempdir().unwrap();
     let (a, b, out) = (dir.path().join("a.onnx"), dir.path().join("b.onnx"), dir.path().join("ab.onnx"));
-    std::fs::write(&a, encoder_onnx(&arch(64), &random_weights(&arch(64), 1)).unwrap()).unwrap();
-    std::fs::write(&b, encoder_onnx(&arch(64), &random_weights(&arch(64), 2)).unwrap()).unwrap();
-    let o = mmplace(&[
-        "model",
-        "concat",
-        "--member",
-        a.to_str().unwrap(),
-        "--member",
-        b.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    write_member(&a, 64, 1);
+    write_member(&b, 64, 2);
+    let o = concat(&[&a, &b], &out);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(stdout.contains("2 members") && stdout.contains("160-d"), "{stdout}");
@@ -53,33 +59,15 @@ fn concat_writes_one_model_with_both_members_descriptors() {
 fn members_of_different_inputs_are_refused_and_nothing_is_written() {
     let dir = tempfile::tempdir().unwrap();
     let (a, b, out) = (dir.path().join("a.onnx"), dir.path().join("b.onnx"), dir.path().join("ab.onnx"));
-    std::fs::write(&a, encoder_onnx(&arch(64), &random_weights(&arch(64), 1)).unwrap()).unwrap();
-    std::fs::write(&b, encoder_onnx(&arch(128), &random_weights(&arch(128), 2)).unwrap()).unwrap();
-    let o = mmplace(&[
-        "model",
-        "concat",
-        "--member",
-        a.to_str().unwrap(),
-        "--member",
-        b.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    write_member(&a, 64, 1);
+    write_member(&b, 128, 2);
+    let o = concat(&[&a, &b], &out);
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("member 2 takes") && err.contains("b.onnx"), "{err}");
     assert!(!out.exists());
     let missing = dir.path().join("missing.onnx");
-    let o = mmplace(&[
-        "model",
-        "concat",
-        "--member",
-        a.to_str().unwrap(),
-        "--member",
-        missing.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = concat(&[&a, &missing], &out);
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("missing.onnx"));
     assert!(!out.exists());

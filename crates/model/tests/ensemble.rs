@@ -13,6 +13,12 @@ fn small(center: bool, input_scale: InputScale, pools: Vec<(usize, usize)>) -> A
     Architecture { angle_bins: 16, range_bins: 64, channels: vec![4, 6, 8], pools, input_scale, center }
 }
 
+/// A random member of the common small architecture.
+fn member(seed: u64) -> Vec<u8> {
+    let arch = small(false, InputScale::LogOverMean, vec![(2, 4), (2, 2), (2, 2)]);
+    encoder_onnx(&arch, &random_weights(&arch, seed)).unwrap()
+}
+
 fn heatmaps(n: usize, cells: usize, seed: u64) -> Vec<f32> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     (0..n * cells).map(|_| rng.random::<f32>().powi(3)).collect()
@@ -90,11 +96,7 @@ fn the_ensemble_gives_its_members_descriptors_end_to_end() {
 
 #[test]
 fn the_squared_distance_is_the_mean_of_the_members() {
-    let arch = small(false, InputScale::LogOverMean, vec![(2, 4), (2, 2), (2, 2)]);
-    let (a, b) = (
-        encoder_onnx(&arch, &random_weights(&arch, 1)).unwrap(),
-        encoder_onnx(&arch, &random_weights(&arch, 2)).unwrap(),
-    );
+    let (a, b) = (member(1), member(2));
     let combined = Encoder::from_onnx_bytes(&concat_encoders(&[&a, &b]).unwrap()).unwrap();
     let (ea, eb) = (Encoder::from_onnx_bytes(&a).unwrap(), Encoder::from_onnx_bytes(&b).unwrap());
     let input = heatmaps(2, 16 * 64, 2);
@@ -125,11 +127,7 @@ fn a_member_exported_elsewhere_joins_one_of_ours() {
 #[test]
 fn the_ensemble_runs_over_wider_inputs_as_its_members_do() {
     // A turntable panorama: the members run over 48 rows, so does the ensemble.
-    let arch = small(false, InputScale::LogOverMean, vec![(2, 4), (2, 2), (2, 2)]);
-    let (a, b) = (
-        encoder_onnx(&arch, &random_weights(&arch, 5)).unwrap(),
-        encoder_onnx(&arch, &random_weights(&arch, 6)).unwrap(),
-    );
+    let (a, b) = (member(5), member(6));
     let combined = Encoder::from_onnx_bytes_with_rows(&concat_encoders(&[&a, &b]).unwrap(), 48).unwrap();
     // Two members of 8 channels over 6 × 4 cells.
     assert_eq!(combined.contract().descriptor_dim, 2 * 8 * 6 * 4);
@@ -186,11 +184,7 @@ fn members_that_cannot_share_an_input_are_refused() {
 #[test]
 fn the_same_members_give_the_same_bytes() {
     // The model's SHA-256 keys every map: combining the same members again must not change it.
-    let arch = small(false, InputScale::LogOverMean, vec![(2, 4), (2, 2), (2, 2)]);
-    let (a, b) = (
-        encoder_onnx(&arch, &random_weights(&arch, 1)).unwrap(),
-        encoder_onnx(&arch, &random_weights(&arch, 2)).unwrap(),
-    );
+    let (a, b) = (member(1), member(2));
     let once = concat_encoders(&[&a, &b]).unwrap();
     assert_eq!(once, concat_encoders(&[&a, &b]).unwrap());
     use prost::Message;
