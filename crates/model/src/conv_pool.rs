@@ -27,12 +27,15 @@ use wide::f32x4;
 
 use crate::pool::BlockMaxPool;
 
-/// The convs the encoder fuses, by their input channels, as measured in headless chromium
-/// (`node tests/browser/bench.mjs`) and natively (`examples/profile_encoder.rs`):
-/// - wasm with relaxed SIMD: all of them (paper encoder 50 vs 57 ms with tract's GEMM);
-/// - wasm SIMD128 (no fused multiply-add): the single-channel first block only (a multiply and an
-///   add per step make this tile slower than tract's on the deeper blocks: 72 vs 67 ms);
-/// - natively: none (tract's AVX2/AVX-512 FMA kernels are faster than these 4-lane loops).
+/// The convs the encoder fuses in wasm, by their input channels, as measured in headless
+/// chromium (`node tests/browser/bench.mjs`):
+/// - with relaxed SIMD: all of them (paper encoder 50 vs 57 ms with tract's GEMM);
+/// - SIMD128 (no fused multiply-add): the single-channel first block only (a multiply and an
+///   add per step make this tile slower than tract's on the deeper blocks: 72 vs 67 ms).
+///
+/// Natively (`None` here) the encoder fuses exactly the convs that the CPU's 256- or 512-bit FMA
+/// kernel of `conv_fma` runs (see [`ConvReluPool::uses_fma_kernel`]); on a CPU without AVX2 +
+/// FMA, none: there tract's own kernels beat these 4-lane loops.
 pub const FUSED_INPUT_CHANNELS: Option<usize> = if cfg!(all(target_arch = "wasm32", target_feature = "relaxed-simd")) {
     Some(usize::MAX)
 } else if cfg!(target_arch = "wasm32") {
@@ -94,6 +97,9 @@ pub struct ConvReluPool {
     pub floor: f32,
     /// The weights per tile of MR output channels: `[C/MR][Cin][kh][kw][MR]`, zero-filled past C.
     packed: Arc<[f32]>,
+    /// The same weights packed for this CPU's FMA kernel, where it has one that fits.
+    #[cfg(target_arch = "x86_64")]
+    fma: Option<Arc<crate::conv_fma::FmaConv>>,
 }
 
 impl Eq for ConvReluPool {}
@@ -116,7 +122,36 @@ impl ConvReluPool {
                 packed[(block * per_channel + k) * MR + lane] = v;
             }
         }
-        Some(ConvReluPool { shape, bias: bias.into(), floor, packed: packed.into() })
+        Some(ConvReluPool {
+            shape,
+            bias: bias.into(),
+            floor,
+            packed: packed.into(),
+            #[cfg(target_arch = "x86_64")]
+            fma: crate::conv_fma::FmaConv::new(&shape, weights, bias).map(Arc::new),
+        })
+    }
+
+    /// Whether this op runs on the CPU's AVX2 / AVX-512 FMA kernel (else the portable one).
+    pub fn uses_fma_kernel(&self) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        {
+            self.fma.is_some()
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            false
+        }
+    }
+
+    /// This op on the portable 4-lane kernel alone, whatever the CPU: for tests that compare
+    /// the two kernels.
+    pub fn portable(mut self) -> Self {
+        #[cfg(target_arch = "x86_64")]
+        {
+            self.fma = None;
+        }
+        self
     }
 
     /// Run on `n` samples laid end to end (`Cin·h·w` values each): `C·oh·ow` values per sample,
@@ -142,6 +177,16 @@ impl ConvReluPool {
         let mut row_max = vec![0f32; MR * tiles * NR];
         let per_block = cin * kh * kw * MR;
         let mut out = vec![0f32; input.len() / sample_len * channels * oh * ow];
+        #[cfg(target_arch = "x86_64")]
+        if let Some(fma) = &self.fma {
+            let done = input
+                .chunks_exact(sample_len)
+                .zip(out.chunks_exact_mut(channels * oh * ow))
+                .all(|(sample, out)| fma.run(s, channels, self.floor, sample, out));
+            if done {
+                return Some(out);
+            }
+        }
         for (sample, out) in input.chunks_exact(sample_len).zip(out.chunks_exact_mut(channels * oh * ow)) {
             for (plane, padded) in sample.chunks_exact(h * w).zip(padded.chunks_exact_mut(padded_plane)) {
                 for (y, row) in plane.chunks_exact(w).enumerate().take(padded_height.saturating_sub(top)) {
@@ -300,6 +345,19 @@ fn tile(
 /// [`BlockMaxPool`] into a [`ConvReluPool`]; returns how many were. Run after
 /// [`crate::pool::fuse_relu_max_pools`].
 pub fn fuse_conv_relu_pools(model: &mut TypedModel, max_input_channels: usize) -> TractResult<usize> {
+    fuse_where(model, |op| op.shape.input_channels <= max_input_channels)
+}
+
+/// The rewrite the encoder makes on this build and CPU: in wasm the convs of
+/// [`FUSED_INPUT_CHANNELS`]; natively those the CPU's FMA kernel runs.
+pub fn fuse_for_this_cpu(model: &mut TypedModel) -> TractResult<usize> {
+    match FUSED_INPUT_CHANNELS {
+        Some(max) => fuse_conv_relu_pools(model, max),
+        None => fuse_where(model, ConvReluPool::uses_fma_kernel),
+    }
+}
+
+fn fuse_where(model: &mut TypedModel, wanted: impl Fn(&ConvReluPool) -> bool) -> TractResult<usize> {
     let mut done = 0;
     // Patches only append nodes (replaced ones become unreachable), so these ids stay valid.
     for id in model.eval_order()? {
@@ -307,7 +365,7 @@ pub fn fuse_conv_relu_pools(model: &mut TypedModel, max_input_channels: usize) -
         let Some(pool) = node.op_as::<BlockMaxPool>() else { continue };
         let source = node.inputs[0];
         let Some(fused) = fusable(model, source, pool)? else { continue };
-        if fused.shape.input_channels > max_input_channels {
+        if !wanted(&fused) {
             continue;
         }
         let conv_input = model.node(source.node).inputs[0];

@@ -16,6 +16,8 @@
 //! replaced by the faster fused pool of [`pool`], and in wasm each conv fused into that pool as
 //! a direct convolution ([`conv_pool`]).
 
+#[cfg(target_arch = "x86_64")]
+mod conv_fma;
 pub mod conv_pool;
 pub mod ensemble;
 pub mod onnx_writer;
@@ -164,10 +166,7 @@ impl Encoder {
         let mut rewritten = decluttered.clone();
         let single = if pool::fuse_relu_max_pools(&mut rewritten).is_ok() {
             let mut fused = rewritten.clone();
-            match conv_pool::FUSED_INPUT_CHANNELS {
-                Some(max) if conv_pool::fuse_conv_relu_pools(&mut fused, max).is_ok() => fused,
-                _ => rewritten,
-            }
+            if conv_pool::fuse_for_this_cpu(&mut fused).is_ok() { fused } else { rewritten }
         } else {
             decluttered
         };

@@ -71,20 +71,37 @@ fn the_fused_kernel_matches_a_naive_convolution_for_odd_sizes_paddings_and_pools
         (1, (6, 5), (5, 3), [2, 0, 1, 2], (1, 3), 3),
         (4, (5, 40), (1, 1), [0, 0, 0, 0], (3, 3), 1),
         (2, (4, 3), (2, 4), [0, 3, 1, 0], (1, 1), 7),
+        // 3 × 3 with pool widths 1, 2 and 4: the shapes of the CPU's FMA kernel, with channel
+        // counts below, at and past one and two vectors of 8 and 16, rows that end inside a
+        // tile, odd pool heights and one-sided padding.
+        (3, (6, 37), (3, 3), [1, 1, 1, 1], (2, 4), 8),
+        (2, (5, 26), (3, 3), [1, 1, 1, 1], (1, 2), 9),
+        (4, (7, 19), (3, 3), [0, 1, 1, 0], (3, 1), 17),
+        (1, (9, 50), (3, 3), [1, 1, 1, 1], (2, 4), 33),
+        (6, (4, 12), (3, 3), [1, 1, 1, 1], (2, 2), 40),
+        (2, (3, 70), (3, 3), [0, 0, 0, 0], (1, 1), 5),
     ];
     let mut negatives_seen = false;
+    let mut fma_cases = 0;
     for (k, &(input_channels, input, kernel, padding, pool, channels)) in cases.iter().enumerate() {
         let shape = ConvPoolShape { input_channels, input, kernel, padding, pool };
         let x = values(2 * input_channels * input.0 * input.1, k);
         let weights = values(channels * input_channels * kernel.0 * kernel.1, 100 + k);
         let bias = values(channels, 200 + k);
         for floor in [0.0, f32::NEG_INFINITY, 0.5] {
-            let got = ConvReluPool::new(shape, &weights, &bias, floor).unwrap().run(&x).unwrap();
+            let op = ConvReluPool::new(shape, &weights, &bias, floor).unwrap();
+            let fma_expected = fma_cpu() && kernel == (3, 3) && [1, 2, 4].contains(&pool.1);
+            assert_eq!(op.uses_fma_kernel(), fma_expected, "case {k}");
+            fma_cases += usize::from(fma_expected);
             let want = naive(&x, &shape, &weights, &bias, floor);
             let (oh, ow) = shape.output().unwrap();
-            assert_eq!(got.len(), 2 * channels * oh * ow, "case {k}");
-            let worst = got.iter().zip(&want).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
-            assert!(worst < 1e-5, "case {k} {shape:?} floor {floor}: max |Δ| = {worst}");
+            // The kernel this CPU runs, and the portable one beside it.
+            for got in [op.run(&x).unwrap(), op.clone().portable().run(&x).unwrap()] {
+                assert_eq!(got.len(), 2 * channels * oh * ow, "case {k}");
+                let worst = got.iter().zip(&want).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
+                assert!(worst < 1e-5, "case {k} {shape:?} floor {floor}: max |Δ| = {worst}");
+            }
+            let got = op.run(&x).unwrap();
             if floor == f32::NEG_INFINITY {
                 negatives_seen |= got.iter().any(|&v| v < 0.0);
             } else {
@@ -93,6 +110,34 @@ fn the_fused_kernel_matches_a_naive_convolution_for_odd_sizes_paddings_and_pools
         }
     }
     assert!(negatives_seen, "without a floor, negative values stay");
+    assert!(!fma_cpu() || fma_cases == 3 * 10, "{fma_cases} cases on the FMA kernel");
+}
+
+/// Whether this CPU has the instruction sets of the native FMA kernel.
+fn fma_cpu() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+#[test]
+fn a_nan_in_the_input_never_wins_a_pool_block() {
+    // One NaN input poisons the conv outputs that read it; the pool keeps the block's other
+    // values (or the floor), on both kernels, like tract's ReLU + max-pool on finite inputs.
+    let shape = ConvPoolShape { input_channels: 2, input: (4, 16), kernel: (3, 3), padding: [1; 4], pool: (2, 4) };
+    let weights = values(20 * 2 * 9, 3);
+    let bias = values(20, 4);
+    let mut x = values(2 * 4 * 16, 5);
+    x[16 + 5] = f32::NAN;
+    let op = ConvReluPool::new(shape, &weights, &bias, 0.0).unwrap();
+    for got in [op.run(&x).unwrap(), op.clone().portable().run(&x).unwrap()] {
+        assert!(got.iter().all(|v| v.is_finite() && *v >= 0.0), "{got:?}");
+    }
 }
 
 #[test]
@@ -160,12 +205,38 @@ fn the_rewrite_fuses_every_conv_block_and_changes_nothing() {
 }
 
 #[test]
-fn natively_the_encoder_keeps_tract_convolutions() {
-    // tract's native FMA kernels are the faster ones here; the browser suite checks the fused
-    // plan (wasm) against native golden descriptors.
+fn natively_the_encoder_fuses_its_convs_where_the_cpu_has_fma() {
+    // With AVX2 + FMA (or AVX-512) every block runs the fused FMA kernel; without, tract's own
+    // conv kernels are the faster ones and only the pools are rewritten. The browser suite
+    // checks the wasm plan against native golden descriptors.
     let arch = Architecture::default_cpu();
     let ops = Encoder::from_onnx_bytes(&encoder_onnx(&arch, &random_weights(&arch, 3)).unwrap()).unwrap().plan_ops();
     assert_eq!(mmplace_model::conv_pool::FUSED_INPUT_CHANNELS, None);
-    assert!(!ops.iter().any(|o| o == "ConvReluPool"), "{ops:?}");
-    assert_eq!(ops.iter().filter(|o| *o == "BlockMaxPool").count(), 4, "{ops:?}");
+    let (fused, pools) = if fma_cpu() { (4, 0) } else { (0, 4) };
+    assert_eq!(ops.iter().filter(|o| *o == "ConvReluPool").count(), fused, "{ops:?}");
+    assert_eq!(ops.iter().filter(|o| *o == "BlockMaxPool").count(), pools, "{ops:?}");
+}
+
+#[test]
+fn the_fused_encoder_matches_tract_on_both_architectures() {
+    // The whole default and paper encoders (trained-like weights with biases) against tract's
+    // plan of the same ONNX file without any rewrite.
+    for (k, arch) in [Architecture::default_cpu(), Architecture::paper()].into_iter().enumerate() {
+        let mut weights = random_weights(&arch, 11 + k as u64);
+        for block in &mut weights {
+            let n = block.bias.len();
+            block.bias.iter_mut().enumerate().for_each(|(i, b)| *b = 0.02 * (i as f32 / n as f32 - 0.3));
+        }
+        let bytes = encoder_onnx(&arch, &weights).unwrap();
+        let per = arch.angle_bins * arch.range_bins;
+        let x: Vec<f32> = (0..per).map(|i| ((i * 7919) % 1009) as f32 / 1009.0).collect();
+        let input = Tensor::from_shape(&[1, 1, arch.angle_bins, arch.range_bins], &x).unwrap();
+        let want = plan_output(typed(&bytes, &arch), &input);
+        let encoder = Encoder::from_onnx_bytes(&bytes).unwrap();
+        let got = encoder.embed(&x).unwrap();
+        assert_eq!(got.len(), want.len());
+        assert!(want.iter().filter(|v| **v > 0.0).count() > want.len() / 20, "a live network");
+        let worst = got.iter().zip(&want).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
+        assert!(worst < 1e-5, "arch {k}: max |fused − tract| = {worst}");
+    }
 }

@@ -99,9 +99,10 @@ fn the_rewrite_replaces_every_encoder_pool_and_changes_nothing() {
     let (done, worst, _) = compare(&bytes, &arch);
     assert_eq!(done, Rewrite { pools: 3, relus_folded: 3 });
     assert!(worst < 1e-6, "max |rewritten − tract| = {worst}");
-    // The encoder runs the rewritten plan: no tract max-pool left.
+    // The encoder runs the rewritten plan: no tract max-pool left (each pool on its own, or
+    // fused with its conv where the CPU has FMA).
     let ops = Encoder::from_onnx_bytes(&bytes).unwrap().plan_ops();
-    assert_eq!(ops.iter().filter(|o| *o == "BlockMaxPool").count(), 3, "{ops:?}");
+    assert_eq!(ops.iter().filter(|o| *o == "BlockMaxPool" || *o == "ConvReluPool").count(), 3, "{ops:?}");
     assert!(!ops.iter().any(|o| o.contains("MaxPool") && o != "BlockMaxPool"), "{ops:?}");
 }
 
@@ -135,7 +136,7 @@ fn a_model_written_by_the_onnx_package_gets_the_fused_pools_too() {
     )
     .join("../../tests/fixtures/encoder/tiny_encoder.onnx");
     let ops = Encoder::from_onnx_bytes(&std::fs::read(path).unwrap()).unwrap().plan_ops();
-    assert!(ops.iter().any(|o| o == "BlockMaxPool"), "{ops:?}");
+    assert!(ops.iter().any(|o| o == "BlockMaxPool" || o == "ConvReluPool"), "{ops:?}");
     assert!(!ops.iter().any(|o| o == "OptMaxPool" || o == "MaxPool"), "{ops:?}");
 }
 

@@ -1,0 +1,287 @@
+//! The conv + ReLU + block max-pool kernel for CPUs with 256- or 512-bit fused multiply-add
+//! (x86-64 with AVX2 + FMA, or AVX-512), picked at run time: the same op as
+//! [`crate::conv_pool::ConvReluPool`], which runs it where the CPU has those units.
+//!
+//! Why its own kernel: tract lowers a conv to im2col + a GEMM and then pools the stored conv
+//! output; on the default encoder that is 40 % more time than onnxruntime's direct convolution
+//! natively. Here the input is read straight from zero-padded planes, each vector holds the
+//! same position for 8 (or 16) output channels, and the positions of a tile are whole pool blocks
+//! along a row, so the pool is an element-wise max of accumulators, folded over the block's rows
+//! in registers: only the pooled output is written. The vector code is written once over
+//! [`pulp::Simd`]; `pulp` detects the instruction set and compiles the loop for each.
+//!
+//! A tile is `NV` vectors of output channels × `MP` positions: `NV·MP` accumulators, 12 with
+//! AVX2's 16 registers and up to 24 with AVX-512's 32, each multiply-add taking a weight vector
+//! and a broadcast input value.
+
+use pulp::{Arch, Simd, WithSimd};
+
+use crate::conv_pool::ConvPoolShape;
+
+/// The instruction sets this kernel runs on; `None` where only the portable kernel does.
+pub(crate) fn lanes() -> Option<usize> {
+    #[allow(unreachable_patterns)]
+    match Arch::new() {
+        Arch::V3(_) => Some(8),
+        Arch::V4(_) => Some(16),
+        _ => None,
+    }
+}
+
+/// One tile shape: `nv` channel vectors × `pb` pool blocks of `pw` positions along a row.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Tile {
+    nv: usize,
+    pb: usize,
+    pw: usize,
+}
+
+/// The tile for `channels` outputs and pool width `pw` at `lanes` f32 per vector, or `None`
+/// where this kernel has none (then tract's conv runs).
+fn tile_for(lanes: usize, channels: usize, pw: usize) -> Option<Tile> {
+    let nv = if channels > lanes { 2 } else { 1 };
+    // Accumulators: 8 or 12 of AVX2's 16 registers (measured: 12 in two rows of 6 spill), up
+    // to 24 of AVX-512's 32.
+    let pb = match (lanes, nv, pw) {
+        (8, 2, 4) => 1,
+        (8, 2, 2) => 2,
+        (8, 2, 1) => 4,
+        (8, 1, 4) => 3,
+        (8, 1, 2) => 6,
+        (8, 1, 1) => 12,
+        (16, 2, 4) => 3,
+        (16, 2, 2) => 6,
+        (16, 2, 1) => 12,
+        (16, 1, 4) => 6,
+        (16, 1, 2) => 12,
+        (16, 1, 1) => 24,
+        _ => return None,
+    };
+    Some(Tile { nv, pb, pw })
+}
+
+/// The conv weights packed for one instruction set, and how to run them.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct FmaConv {
+    lanes: usize,
+    tile: Tile,
+    /// `[C / (nv·lanes)][Cin][3][3][nv·lanes]`, zero-filled past C.
+    packed: Vec<f32>,
+    /// One per output channel, zero-filled like the weights.
+    bias: Vec<f32>,
+}
+
+impl FmaConv {
+    /// The packed kernel for OIHW `weights`, where this CPU and `shape` allow it: 3 × 3
+    /// kernels and pool widths 1, 2 and 4.
+    pub(crate) fn new(shape: &ConvPoolShape, weights: &[f32], bias: &[f32]) -> Option<Self> {
+        let lanes = lanes()?;
+        if shape.kernel != (3, 3) {
+            return None;
+        }
+        let tile = tile_for(lanes, bias.len(), shape.pool.1)?;
+        let per_channel = shape.input_channels * 9;
+        let width = tile.nv * lanes;
+        let blocks = bias.len().div_ceil(width);
+        let mut packed = vec![0f32; blocks * per_channel * width];
+        for (c, filter) in weights.chunks_exact(per_channel).enumerate() {
+            let (block, lane) = (c / width, c % width);
+            for (k, &v) in filter.iter().enumerate() {
+                packed[(block * per_channel + k) * width + lane] = v;
+            }
+        }
+        let mut padded_bias = bias.to_vec();
+        padded_bias.resize(blocks * width, 0.0);
+        Some(FmaConv { lanes, tile, packed, bias: padded_bias })
+    }
+
+    /// Conv + bias + max(floor, ·) + pool of one sample (`Cin·h·w` values) into `out`
+    /// (`C·oh·ow`, channel-major). `false` when the CPU no longer offers the instruction set the
+    /// weights were packed for (never on one machine).
+    pub(crate) fn run(
+        &self,
+        shape: &ConvPoolShape,
+        channels: usize,
+        floor: f32,
+        input: &[f32],
+        out: &mut [f32],
+    ) -> bool {
+        let job = Job { conv: self, shape, channels, floor, input, out };
+        #[allow(unreachable_patterns)]
+        match (Arch::new(), self.lanes) {
+            (Arch::V3(simd), 8) => Simd::vectorize(simd, job),
+            (Arch::V4(simd), 16) => Simd::vectorize(simd, job),
+            _ => return false,
+        }
+        true
+    }
+}
+
+struct Job<'a> {
+    conv: &'a FmaConv,
+    shape: &'a ConvPoolShape,
+    channels: usize,
+    floor: f32,
+    input: &'a [f32],
+    out: &'a mut [f32],
+}
+
+/// The zero-padded input planes a tile reads.
+struct Planes<'a> {
+    padded: &'a [f32],
+    plane: usize,
+    width: usize,
+    cin: usize,
+}
+
+impl WithSimd for Job<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: Simd>(self, simd: S) {
+        let Tile { nv, pb, pw } = self.conv.tile;
+        match (nv, pb, pw) {
+            (2, 1, 4) => self.go::<S, 2, 1, 4>(simd),
+            (2, 2, 2) => self.go::<S, 2, 2, 2>(simd),
+            (2, 4, 1) => self.go::<S, 2, 4, 1>(simd),
+            (1, 3, 4) => self.go::<S, 1, 3, 4>(simd),
+            (1, 6, 2) => self.go::<S, 1, 6, 2>(simd),
+            (1, 12, 1) => self.go::<S, 1, 12, 1>(simd),
+            (2, 3, 4) => self.go::<S, 2, 3, 4>(simd),
+            (2, 6, 2) => self.go::<S, 2, 6, 2>(simd),
+            (2, 12, 1) => self.go::<S, 2, 12, 1>(simd),
+            (1, 6, 4) => self.go::<S, 1, 6, 4>(simd),
+            (1, 12, 2) => self.go::<S, 1, 12, 2>(simd),
+            (1, 24, 1) => self.go::<S, 1, 24, 1>(simd),
+            // tile_for returns only the shapes above.
+            _ => debug_assert!(false, "a tile shape without a kernel"),
+        }
+    }
+}
+
+impl Job<'_> {
+    #[inline(always)]
+    fn go<S: Simd, const NV: usize, const PB: usize, const PW: usize>(self, simd: S) {
+        let s = self.shape;
+        let lanes = S::F32_LANES;
+        let (cin, (h, w)) = (s.input_channels, s.input);
+        let ph = s.pool.0;
+        let Some((oh, ow)) = s.output() else { return };
+        let [top, left, ..] = s.padding;
+        // The padded copy is wide enough for every tile's reads (extra columns are zeros, their
+        // results never stored), and only as tall as the pooled rows need.
+        let tiles = ow.div_ceil(PB);
+        let width = (tiles * PB * PW + 2).max(w + left);
+        let height = oh * ph + 2;
+        let plane = height * width;
+        let mut padded = vec![0f32; cin * plane];
+        for (src, dst) in self.input.chunks_exact(h * w).zip(padded.chunks_exact_mut(plane)) {
+            for (y, row) in src.chunks_exact(w).enumerate().take(height.saturating_sub(top)) {
+                dst[(top + y) * width + left..][..w].copy_from_slice(row);
+            }
+        }
+        let planes = Planes { padded: &padded, plane, width, cin };
+        let block_width = NV * lanes;
+        let (weights, _) = S::as_simd_f32s(&self.conv.packed);
+        let (biases, _) = S::as_simd_f32s(&self.conv.bias);
+        let floor = simd.splat_f32s(self.floor);
+        let mut lane_values = [0f32; 16];
+        for (block, (weights, bias)) in weights.chunks_exact(cin * 9 * NV).zip(biases.chunks_exact(NV)).enumerate() {
+            let bias: [S::f32s; NV] = core::array::from_fn(|v| bias[v]);
+            for i in 0..oh {
+                for t in 0..tiles {
+                    let origin = i * ph * width + t * PB * PW;
+                    let best = pooled_tile::<S, NV, PB, PW>(simd, &planes, origin, ph, weights, bias, floor);
+                    // Scatter the lanes (channels) of each pooled value to its plane.
+                    for (v, best) in best.iter().enumerate() {
+                        for (b, &value) in best.iter().enumerate() {
+                            let column = t * PB + b;
+                            if column >= ow {
+                                break;
+                            }
+                            let (cells, _) = S::as_mut_simd_f32s(&mut lane_values[..lanes]);
+                            cells[0] = value;
+                            let first = block * block_width + v * lanes;
+                            let last = (first + lanes).min(self.channels);
+                            for (c, &x) in (first..last).zip(&lane_values) {
+                                self.out[(c * oh + i) * ow + column] = x;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// `a > best ? a : best`: a NaN never wins, as in the pool this replaces.
+#[inline(always)]
+fn max_keep<S: Simd>(simd: S, a: S::f32s, best: S::f32s) -> S::f32s {
+    simd.select_f32s(simd.greater_than_f32s(a, best), a, best)
+}
+
+/// One tile of pooled output: for `NV·lanes` channels and `PB` pool blocks of `PW` columns
+/// starting at `origin` (conv row and column in the padded planes), max(floor, conv + bias)
+/// over the block's `ph` rows, the rows' accumulators folded in registers.
+#[inline(always)]
+fn pooled_tile<S: Simd, const NV: usize, const PB: usize, const PW: usize>(
+    simd: S,
+    planes: &Planes<'_>,
+    origin: usize,
+    ph: usize,
+    weights: &[S::f32s],
+    bias: [S::f32s; NV],
+    floor: S::f32s,
+) -> [[S::f32s; PB]; NV] {
+    let mut best = [[floor; PB]; NV];
+    for r in 0..ph {
+        let mut acc: [[[S::f32s; PW]; PB]; NV] = core::array::from_fn(|v| [[bias[v]; PW]; PB]);
+        let mut taps = weights.chunks_exact(NV);
+        for ci in 0..planes.cin {
+            for dy in 0..3 {
+                let start = ci * planes.plane + origin + (r + dy) * planes.width;
+                let Some(row) = planes.padded.get(start..start + PB * PW + 2) else { return best };
+                for dx in 0..3 {
+                    let Some(tap) = taps.next() else { return best };
+                    let w: [S::f32s; NV] = core::array::from_fn(|v| tap[v]);
+                    for b in 0..PB {
+                        for u in 0..PW {
+                            let x = simd.splat_f32s(row[b * PW + u + dx]);
+                            for v in 0..NV {
+                                acc[v][b][u] = simd.mul_add_e_f32s(w[v], x, acc[v][b][u]);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        for (best, acc) in best.iter_mut().zip(&acc) {
+            for (best, acc) in best.iter_mut().zip(acc) {
+                for &a in acc {
+                    *best = max_keep(simd, a, *best);
+                }
+            }
+        }
+    }
+    best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_supported_pool_width_has_a_tile_that_fits_the_registers() {
+        for lanes in [8, 16] {
+            for channels in [1, 8, 9, 16, 17, 64] {
+                for pw in [1, 2, 4] {
+                    let t = tile_for(lanes, channels, pw).unwrap();
+                    assert_eq!(t.pw, pw);
+                    assert_eq!(t.nv, if channels > lanes { 2 } else { 1 });
+                    assert!(t.nv * t.pb * t.pw <= if lanes == 8 { 12 } else { 24 }, "{t:?}");
+                }
+                assert_eq!(tile_for(lanes, channels, 3), None);
+            }
+        }
+    }
+}
