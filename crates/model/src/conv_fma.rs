@@ -80,6 +80,11 @@ impl FmaConv {
             return None;
         }
         let tile = tile_for(lanes, bias.len(), shape.pool.1)?;
+        Some(Self::with_tile(lanes, tile, shape, weights, bias))
+    }
+
+    /// Packed for `lanes` f32 per vector and a given tile (the weights must fit `shape`).
+    fn with_tile(lanes: usize, tile: Tile, shape: &ConvPoolShape, weights: &[f32], bias: &[f32]) -> Self {
         let per_channel = shape.input_channels * 9;
         let width = tile.nv * lanes;
         let blocks = bias.len().div_ceil(width);
@@ -92,7 +97,7 @@ impl FmaConv {
         }
         let mut padded_bias = bias.to_vec();
         padded_bias.resize(blocks * width, 0.0);
-        Some(FmaConv { lanes, tile, packed, bias: padded_bias })
+        FmaConv { lanes, tile, packed, bias: padded_bias }
     }
 
     /// Conv + bias + max(floor, ·) + pool of one sample (`Cin·h·w` values) into `out`
@@ -269,6 +274,37 @@ fn pooled_tile<S: Simd, const NV: usize, const PB: usize, const PW: usize>(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::conv_pool::ConvReluPool;
+
+    #[test]
+    fn every_tile_shape_matches_the_portable_kernel() {
+        // Every tile of both instruction sets, run here with this CPU's vectors: a 512-bit tile
+        // is the same code at 16 lanes, so its shapes (24 accumulators) are checked on AVX2 too.
+        let Some(lanes) = lanes() else { return };
+        let tiles = [(2, 1, 4), (2, 2, 2), (2, 4, 1), (1, 3, 4), (1, 6, 2), (1, 12, 1)]
+            .into_iter()
+            .chain([(2, 3, 4), (2, 6, 2), (2, 12, 1), (1, 6, 4), (1, 12, 2), (1, 24, 1)]);
+        let value = |i: usize, seed: usize| ((((i + seed) * 7919) % 211) as f32 - 105.0) / 50.0;
+        let mut checked = 0;
+        for (k, (nv, pb, pw)) in tiles.enumerate() {
+            for (cin, input, padding, ph, channels) in
+                [(3, (7, 29), [1, 1, 1, 1], 2, 5), (2, (6, 61), [0, 1, 1, 0], 3, 2 * lanes + 3)]
+            {
+                let shape = ConvPoolShape { input_channels: cin, input, kernel: (3, 3), padding, pool: (ph, pw) };
+                let weights: Vec<f32> = (0..channels * cin * 9).map(|i| value(i, k)).collect();
+                let bias: Vec<f32> = (0..channels).map(|i| value(i, 50 + k)).collect();
+                let x: Vec<f32> = (0..cin * input.0 * input.1).map(|i| value(i, 99 + k)).collect();
+                let want = ConvReluPool::new(shape, &weights, &bias, 0.0).unwrap().portable().run(&x).unwrap();
+                let conv = FmaConv::with_tile(lanes, Tile { nv, pb, pw }, &shape, &weights, &bias);
+                let mut got = vec![f32::NAN; want.len()];
+                assert!(conv.run(&shape, channels, 0.0, &x, &mut got));
+                let worst = got.iter().zip(&want).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
+                assert!(worst < 1e-5, "tile {nv}×{pb}×{pw}, {shape:?}: max |Δ| = {worst}");
+                checked += want.iter().filter(|v| **v > 0.0).count();
+            }
+        }
+        assert!(checked > 1000, "{checked} positive outputs compared");
+    }
 
     #[test]
     fn every_supported_pool_width_has_a_tile_that_fits_the_registers() {
