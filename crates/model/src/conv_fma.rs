@@ -281,9 +281,14 @@ mod tests {
         // Every tile of both instruction sets, run here with this CPU's vectors: a 512-bit tile
         // is the same code at 16 lanes, so its shapes (24 accumulators) are checked on AVX2 too.
         let Some(lanes) = lanes() else { return };
-        let tiles = [(2, 1, 4), (2, 2, 2), (2, 4, 1), (1, 3, 4), (1, 6, 2), (1, 12, 1)]
-            .into_iter()
-            .chain([(2, 3, 4), (2, 6, 2), (2, 12, 1), (1, 6, 4), (1, 12, 2), (1, 24, 1)]);
+        let tiles = [(2, 1, 4), (2, 2, 2), (2, 4, 1), (1, 3, 4), (1, 6, 2), (1, 12, 1)].into_iter().chain([
+            (2, 3, 4),
+            (2, 6, 2),
+            (2, 12, 1),
+            (1, 6, 4),
+            (1, 12, 2),
+            (1, 24, 1),
+        ]);
         let value = |i: usize, seed: usize| ((((i + seed) * 7919) % 211) as f32 - 105.0) / 50.0;
         let mut checked = 0;
         for (k, (nv, pb, pw)) in tiles.enumerate() {

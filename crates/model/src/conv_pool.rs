@@ -1,5 +1,6 @@
 //! A direct convolution for the encoder's conv blocks, with the ReLU and block max-pool that
-//! follow each conv fused in: the encoder's kernel in the browser.
+//! follow each conv fused in: the encoder's kernel in the browser (the portable 4-lane loops
+//! here) and natively (the AVX2 / AVX-512 kernel of `conv_fma`, where the CPU has it).
 //!
 //! Why: tract lowers a conv to im2col + its 8×8 GEMM tile. In wasm that tile needs 16
 //! accumulators, more than x86's 16 vector registers hold beside its operands, and 85 % of the

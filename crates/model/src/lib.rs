@@ -13,8 +13,8 @@
 //! A, R and D are read from the model, so a user's own export (PyTorch, burn, …) with that
 //! contract loads and runs unchanged. One optimised plan is built per model and reused: at
 //! batch 1 (a batch runs frame by frame), with its max-pools (and the ReLUs before them)
-//! replaced by the faster fused pool of [`pool`], and in wasm each conv fused into that pool as
-//! a direct convolution ([`conv_pool`]).
+//! replaced by the faster fused pool of [`pool`], and each conv fused into that pool as a direct
+//! convolution ([`conv_pool`]): in wasm, and natively on CPUs with AVX2 + FMA or AVX-512.
 
 #[cfg(target_arch = "x86_64")]
 mod conv_fma;
