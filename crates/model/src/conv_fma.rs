@@ -10,9 +10,14 @@
 //! in registers: only the pooled output is written. The vector code is written once over
 //! [`pulp::Simd`]; `pulp` detects the instruction set and compiles the loop for each.
 //!
-//! A tile is `NV` vectors of output channels × `MP` positions: `NV·MP` accumulators, 12 with
-//! AVX2's 16 registers and up to 24 with AVX-512's 32, each multiply-add taking a weight vector
-//! and a broadcast input value.
+//! A tile is `NV` vectors of output channels × `PB` pool blocks of `PW` positions: `NV·PB·PW`
+//! accumulators, each multiply-add taking a weight vector and a broadcast input value. With
+//! AVX2's 16 registers that is 8 (12 measured slower in every arrangement tried: the loop
+//! spills), with AVX-512's 32 up to 24.
+//!
+//! In wasm the same loop through `pulp`'s relaxed-SIMD build ran the paper encoder at 1.07× of
+//! onnxruntime-web's time in chromium against 0.81× for the portable kernel of `conv_pool`,
+//! which stays the browser's kernel.
 
 use pulp::{Arch, Simd, WithSimd};
 

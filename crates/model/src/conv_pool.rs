@@ -147,12 +147,12 @@ impl ConvReluPool {
 
     /// This op on the portable 4-lane kernel alone, whatever the CPU: for tests that compare
     /// the two kernels.
-    pub fn portable(mut self) -> Self {
+    pub fn portable(self) -> Self {
         #[cfg(target_arch = "x86_64")]
-        {
-            self.fma = None;
-        }
-        self
+        let portable = ConvReluPool { fma: None, ..self };
+        #[cfg(not(target_arch = "x86_64"))]
+        let portable = self;
+        portable
     }
 
     /// Run on `n` samples laid end to end (`Cin·h·w` values each): `C·oh·ow` values per sample,
