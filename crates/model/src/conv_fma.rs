@@ -195,28 +195,34 @@ impl Job<'_> {
         let (weights, _) = S::as_simd_f32s(&self.conv.packed);
         let (biases, _) = S::as_simd_f32s(&self.conv.bias);
         let floor = simd.splat_f32s(self.floor);
-        let mut lane_values = [0f32; 16];
+        // One block's pooled values, channel-minor (as the vectors hold them): stored whole,
+        // then written to the channel planes in one pass per block.
+        let cells = oh * tiles * PB;
+        let mut stage = vec![0f32; cells * block_width];
         for (block, (weights, bias)) in weights.chunks_exact(cin * 9 * NV).zip(biases.chunks_exact(NV)).enumerate() {
             let bias: [S::f32s; NV] = core::array::from_fn(|v| bias[v]);
-            for i in 0..oh {
-                for t in 0..tiles {
-                    let origin = i * ph * width + t * PB * PW;
-                    let best = pooled_tile::<S, NV, PB, PW>(simd, &planes, origin, ph, weights, bias, floor);
-                    // Scatter the lanes (channels) of each pooled value to its plane.
-                    for (v, best) in best.iter().enumerate() {
-                        for (b, &value) in best.iter().enumerate() {
-                            let column = t * PB + b;
-                            if column >= ow {
-                                break;
-                            }
-                            let (cells, _) = S::as_mut_simd_f32s(&mut lane_values[..lanes]);
-                            cells[0] = value;
-                            let first = block * block_width + v * lanes;
-                            let last = (first + lanes).min(self.channels);
-                            for (c, &x) in (first..last).zip(&lane_values) {
-                                self.out[(c * oh + i) * ow + column] = x;
+            {
+                let (staged, _) = S::as_mut_simd_f32s(&mut stage);
+                let mut staged = staged.chunks_exact_mut(NV);
+                for i in 0..oh {
+                    for t in 0..tiles {
+                        let origin = i * ph * width + t * PB * PW;
+                        let best = pooled_tile::<S, NV, PB, PW>(simd, &planes, origin, ph, weights, bias, floor);
+                        for column in 0..PB {
+                            let Some(cell) = staged.next() else { return };
+                            for (cell, best) in cell.iter_mut().zip(&best) {
+                                *cell = best[column];
                             }
                         }
+                    }
+                }
+            }
+            let first = block * block_width;
+            for (lane, c) in (first..(first + block_width).min(self.channels)).enumerate() {
+                let plane = &mut self.out[c * oh * ow..][..oh * ow];
+                for (row, staged) in plane.chunks_exact_mut(ow).zip(stage.chunks_exact(tiles * PB * block_width)) {
+                    for (x, cell) in row.iter_mut().zip(staged.chunks_exact(block_width)) {
+                        *x = cell[lane];
                     }
                 }
             }
