@@ -113,11 +113,20 @@ fn the_fused_kernel_matches_a_naive_convolution_for_odd_sizes_paddings_and_pools
     assert!(!fma_cpu() || fma_cases == 3 * 10, "{fma_cases} cases on the FMA kernel");
 }
 
-/// Whether this CPU has the instruction sets of the native FMA kernel.
+/// Whether this CPU has the instruction sets of the native FMA kernel: x86-64-v3 (AVX2, FMA and
+/// the rest of that level, as `pulp` asks), which AVX-512 CPUs have too.
 fn fma_cpu() -> bool {
     #[cfg(target_arch = "x86_64")]
     {
-        std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        use std::arch::is_x86_feature_detected as has;
+        has!("avx2")
+            && has!("fma")
+            && has!("avx")
+            && has!("bmi1")
+            && has!("bmi2")
+            && has!("lzcnt")
+            && has!("popcnt")
+            && has!("sse4.2")
     }
     #[cfg(not(target_arch = "x86_64"))]
     {
