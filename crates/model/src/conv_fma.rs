@@ -13,7 +13,7 @@
 //! A tile is `NV` vectors of output channels × `PB` pool blocks of `PW` positions: `NV·PB·PW`
 //! accumulators, each multiply-add taking a weight vector and a broadcast input value. With
 //! AVX2's 16 registers that is 8 (12 measured slower in every arrangement tried: the loop
-//! spills), with AVX-512's 32 up to 24.
+//! spills), with AVX-512's 32 it is 16 (not measured: no AVX-512 machine was at hand).
 //!
 //! In wasm the same loop through `pulp`'s relaxed-SIMD build ran the paper encoder at 1.07× of
 //! onnxruntime-web's time in chromium against 0.81× for the portable kernel of `conv_pool`,
@@ -45,21 +45,21 @@ struct Tile {
 /// where this kernel has none (then tract's conv runs).
 fn tile_for(lanes: usize, channels: usize, pw: usize) -> Option<Tile> {
     let nv = if channels > lanes { 2 } else { 1 };
-    // Accumulators: 8 or 12 of AVX2's 16 registers (measured: 12 in two rows of 6 spill), up
-    // to 24 of AVX-512's 32.
+    // Accumulators: 8 of AVX2's 16 registers (12 spill: measured 2–10× slower in every
+    // arrangement tried), 16 of AVX-512's 32 (the same share of the register file).
     let pb = match (lanes, nv, pw) {
         (8, 2, 4) => 1,
         (8, 2, 2) => 2,
         (8, 2, 1) => 4,
-        (8, 1, 4) => 3,
-        (8, 1, 2) => 6,
-        (8, 1, 1) => 12,
-        (16, 2, 4) => 3,
-        (16, 2, 2) => 6,
-        (16, 2, 1) => 12,
-        (16, 1, 4) => 6,
-        (16, 1, 2) => 12,
-        (16, 1, 1) => 24,
+        (8, 1, 4) => 2,
+        (8, 1, 2) => 4,
+        (8, 1, 1) => 8,
+        (16, 2, 4) => 2,
+        (16, 2, 2) => 4,
+        (16, 2, 1) => 8,
+        (16, 1, 4) => 4,
+        (16, 1, 2) => 8,
+        (16, 1, 1) => 16,
         _ => return None,
     };
     Some(Tile { nv, pb, pw })
@@ -154,15 +154,15 @@ impl WithSimd for Job<'_> {
             (2, 1, 4) => self.go::<S, 2, 1, 4>(simd),
             (2, 2, 2) => self.go::<S, 2, 2, 2>(simd),
             (2, 4, 1) => self.go::<S, 2, 4, 1>(simd),
-            (1, 3, 4) => self.go::<S, 1, 3, 4>(simd),
-            (1, 6, 2) => self.go::<S, 1, 6, 2>(simd),
-            (1, 12, 1) => self.go::<S, 1, 12, 1>(simd),
-            (2, 3, 4) => self.go::<S, 2, 3, 4>(simd),
-            (2, 6, 2) => self.go::<S, 2, 6, 2>(simd),
-            (2, 12, 1) => self.go::<S, 2, 12, 1>(simd),
-            (1, 6, 4) => self.go::<S, 1, 6, 4>(simd),
-            (1, 12, 2) => self.go::<S, 1, 12, 2>(simd),
-            (1, 24, 1) => self.go::<S, 1, 24, 1>(simd),
+            (1, 2, 4) => self.go::<S, 1, 2, 4>(simd),
+            (1, 4, 2) => self.go::<S, 1, 4, 2>(simd),
+            (1, 8, 1) => self.go::<S, 1, 8, 1>(simd),
+            (2, 2, 4) => self.go::<S, 2, 2, 4>(simd),
+            (2, 4, 2) => self.go::<S, 2, 4, 2>(simd),
+            (2, 8, 1) => self.go::<S, 2, 8, 1>(simd),
+            (1, 4, 4) => self.go::<S, 1, 4, 4>(simd),
+            (1, 8, 2) => self.go::<S, 1, 8, 2>(simd),
+            (1, 16, 1) => self.go::<S, 1, 16, 1>(simd),
             // tile_for returns only the shapes above.
             _ => debug_assert!(false, "a tile shape without a kernel"),
         }
@@ -290,15 +290,15 @@ mod tests {
     #[test]
     fn every_tile_shape_matches_the_portable_kernel() {
         // Every tile of both instruction sets, run here with this CPU's vectors: a 512-bit tile
-        // is the same code at 16 lanes, so its shapes (24 accumulators) are checked on AVX2 too.
+        // is the same code at 16 lanes, so its shapes (16 accumulators) are checked on AVX2 too.
         let Some(lanes) = lanes() else { return };
-        let tiles = [(2, 1, 4), (2, 2, 2), (2, 4, 1), (1, 3, 4), (1, 6, 2), (1, 12, 1)].into_iter().chain([
-            (2, 3, 4),
-            (2, 6, 2),
-            (2, 12, 1),
-            (1, 6, 4),
-            (1, 12, 2),
-            (1, 24, 1),
+        let tiles = [(2, 1, 4), (2, 2, 2), (2, 4, 1), (1, 2, 4), (1, 4, 2), (1, 8, 1)].into_iter().chain([
+            (2, 2, 4),
+            (2, 4, 2),
+            (2, 8, 1),
+            (1, 4, 4),
+            (1, 8, 2),
+            (1, 16, 1),
         ]);
         let value = |i: usize, seed: usize| ((((i + seed) * 7919) % 211) as f32 - 105.0) / 50.0;
         let mut checked = 0;
@@ -330,7 +330,7 @@ mod tests {
                     let t = tile_for(lanes, channels, pw).unwrap();
                     assert_eq!(t.pw, pw);
                     assert_eq!(t.nv, if channels > lanes { 2 } else { 1 });
-                    assert!(t.nv * t.pb * t.pw <= if lanes == 8 { 12 } else { 24 }, "{t:?}");
+                    assert_eq!(t.nv * t.pb * t.pw, lanes, "{t:?}: half the register file");
                 }
                 assert_eq!(tile_for(lanes, channels, 3), None);
             }
