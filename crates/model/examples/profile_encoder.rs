@@ -1,9 +1,11 @@
 //! Where tract spends its time on the encoder: per-node times, batch 1, one thread, for the
 //! plan variants the encoder could build (symbolic batch, batch fixed at 1, batch 1 with the
-//! ReLU + max-pool rewrite of `mmplace_model::pool`, and with the first block's conv fused into
-//! its pool by `mmplace_model::conv_pool`: what the encoder runs).
+//! ReLU + max-pool rewrite of `mmplace_model::pool`, and with every block's conv fused into its
+//! pool by `mmplace_model::conv_pool`: what the encoder runs on a CPU with AVX2 + FMA).
 //!
-//!   cargo run --release -p mmplace-model --example profile_encoder -- [default|paper] [--nodes]
+//!   cargo run --release -p mmplace-model --example profile_encoder -- [default|paper|narrow] [--nodes]
+//!
+//! (`narrow`: the default architecture with 8 channels in every block.)
 
 use mmplace_model::onnx_writer::{Architecture, encoder_onnx, random_weights};
 use std::collections::BTreeMap;
@@ -14,7 +16,14 @@ fn main() -> TractResult<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let paper = args.iter().any(|a| a == "paper");
     let show_nodes = args.iter().any(|a| a == "--nodes");
-    let (which, arch) = if paper { ("paper", Architecture::paper()) } else { ("default", Architecture::default_cpu()) };
+    let narrow = args.iter().any(|a| a == "narrow");
+    let (which, arch) = if paper {
+        ("paper", Architecture::paper())
+    } else if narrow {
+        ("narrow", Architecture { channels: vec![8, 8, 8, 8], ..Architecture::default_cpu() })
+    } else {
+        ("default", Architecture::default_cpu())
+    };
     let bytes = encoder_onnx(&arch, &random_weights(&arch, 1))?;
     let per = arch.angle_bins * arch.range_bins;
     let x: Vec<f32> = (0..8 * per).map(|i| (i % 97) as f32 / 97.0).collect();
