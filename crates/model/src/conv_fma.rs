@@ -93,13 +93,7 @@ impl FmaConv {
         let per_channel = shape.input_channels * 9;
         let width = tile.nv * lanes;
         let blocks = bias.len().div_ceil(width);
-        let mut packed = vec![0f32; blocks * per_channel * width];
-        for (c, filter) in weights.chunks_exact(per_channel).enumerate() {
-            let (block, lane) = (c / width, c % width);
-            for (k, &v) in filter.iter().enumerate() {
-                packed[(block * per_channel + k) * width + lane] = v;
-            }
-        }
+        let packed = crate::conv_pool::pack_channel_blocks(weights, per_channel, width);
         let mut padded_bias = bias.to_vec();
         padded_bias.resize(blocks * width, 0.0);
         FmaConv { lanes, tile, packed, bias: padded_bias }

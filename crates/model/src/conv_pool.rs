@@ -115,14 +115,7 @@ impl ConvReluPool {
         if bias.is_empty() || per_channel == 0 || oh == 0 || ow == 0 || weights.len() != bias.len() * per_channel {
             return None;
         }
-        let blocks = bias.len().div_ceil(MR);
-        let mut packed = vec![0f32; blocks * per_channel * MR];
-        for (c, filter) in weights.chunks_exact(per_channel).enumerate() {
-            let (block, lane) = (c / MR, c % MR);
-            for (k, &v) in filter.iter().enumerate() {
-                packed[(block * per_channel + k) * MR + lane] = v;
-            }
-        }
+        let packed = pack_channel_blocks(weights, per_channel, MR);
         Some(ConvReluPool {
             shape,
             bias: bias.into(),
@@ -232,6 +225,21 @@ impl ConvReluPool {
         }
         Some(out)
     }
+}
+
+/// OIHW `weights` (`per_channel` values per output channel) packed for tiles of `width` output
+/// channels: `[C/width][Cin][kh][kw][width]`, zero-filled past C, so that one tap of a tile is
+/// `width` consecutive values.
+pub(crate) fn pack_channel_blocks(weights: &[f32], per_channel: usize, width: usize) -> Vec<f32> {
+    let blocks = (weights.len() / per_channel).div_ceil(width);
+    let mut packed = vec![0f32; blocks * per_channel * width];
+    for (c, filter) in weights.chunks_exact(per_channel).enumerate() {
+        let (block, lane) = (c / width, c % width);
+        for (k, &v) in filter.iter().enumerate() {
+            packed[(block * per_channel + k) * width + lane] = v;
+        }
+    }
+    packed
 }
 
 impl Op for ConvReluPool {
