@@ -236,4 +236,10 @@ CARGO_TARGET_WASM32_WASIP1_RUSTFLAGS="$CARGO_TARGET_WASM32_WASIP1_RUSTFLAGS -C t
 CARGO_TARGET_WASM32_WASIP1_RUNNER="$PWD/scripts/wasi-test-runner.sh" \
   cargo test --locked --profile wasm --target wasm32-wasip1 --target-dir "$CARGO_TARGET_DIR/relaxed-simd" \
   -p mmplace-core -p mmplace-baselines -p mmplace-index -p mmplace
+# The encoder's fused conv kernel as the browser runs it (4-lane, relaxed SIMD) against a naive
+# convolution and against tract's unrewritten plan of whole encoders.
+CARGO_TARGET_WASM32_WASIP1_RUSTFLAGS="$CARGO_TARGET_WASM32_WASIP1_RUSTFLAGS -C target-feature=+relaxed-simd" \
+CARGO_TARGET_WASM32_WASIP1_RUNNER="$PWD/scripts/wasi-test-runner.sh" \
+  cargo test --locked --profile wasm --target wasm32-wasip1 --target-dir "$CARGO_TARGET_DIR/relaxed-simd" \
+  -p mmplace-model --test conv_pool
 echo "test-wasi: all passed"

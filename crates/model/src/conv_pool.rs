@@ -5,10 +5,12 @@
 //! Why: tract lowers a conv to im2col + its 8×8 GEMM tile. In wasm that tile needs 16
 //! accumulators, more than x86's 16 vector registers hold beside its operands, and 85 % of the
 //! paper encoder's time went to it; the first block (one input channel, a GEMM only 9 deep)
-//! mostly stored a 12.6 MB conv output that the pool then read back. Here a tile is 4 output
-//! channels × 8 columns (8 accumulators), the input is read straight from zero-padded planes (no
-//! im2col), each conv row goes straight into the pool's running max, and only the pooled output
-//! is written. Built with relaxed SIMD, every multiply-add is one `f32x4.relaxed_madd`.
+//! mostly stored a 12.6 MB conv output that the pool then read back. Here a vector holds 4
+//! output channels at one column, and a tile is 8 columns of one conv row (8 accumulators): a
+//! tap's weights are one load, each input value one broadcast shared by the taps that read it,
+//! the input comes straight from zero-padded planes (no im2col), pool blocks inside a tile fold
+//! in registers over the block's rows, and only the pooled output is written. Built with relaxed
+//! SIMD, every multiply-add is one `f32x4.relaxed_madd`.
 //!
 //! The pooled value is max(floor, max over the block of (bias + Σ w·x)): the same as ReLU with
 //! threshold `floor` and then the pool of [`crate::pool::BlockMaxPool`] (a NaN never wins).
@@ -28,28 +30,21 @@ use wide::f32x4;
 
 use crate::pool::BlockMaxPool;
 
-/// The convs the encoder fuses in wasm, by their input channels, as measured in headless
-/// chromium (`node tests/browser/bench.mjs`):
-/// - with relaxed SIMD: all of them (paper encoder 50 vs 57 ms with tract's GEMM);
-/// - SIMD128 (no fused multiply-add): the single-channel first block only (a multiply and an
-///   add per step make this tile slower than tract's on the deeper blocks: 72 vs 67 ms).
+/// The convs the encoder fuses in wasm, by their input channels: all of them, in both builds.
+/// Measured in headless chromium (`node tests/browser/bench.mjs`, paper encoder), this tile beats
+/// tract's im2col + GEMM with relaxed SIMD (fused multiply-add) and with plain SIMD128 (a
+/// multiply and an add per step) alike; see `docs/performance.md`.
 ///
 /// Natively (`None` here) the encoder fuses exactly the convs that the CPU's 256- or 512-bit FMA
 /// kernel of `conv_fma` runs (see [`ConvReluPool::uses_fma_kernel`]); on a CPU without AVX2 +
 /// FMA, none: there tract's own kernels beat these 4-lane loops.
-pub const FUSED_INPUT_CHANNELS: Option<usize> = if cfg!(all(target_arch = "wasm32", target_feature = "relaxed-simd")) {
-    Some(usize::MAX)
-} else if cfg!(target_arch = "wasm32") {
-    Some(1)
-} else {
-    None
-};
+pub const FUSED_INPUT_CHANNELS: Option<usize> = if cfg!(target_arch = "wasm32") { Some(usize::MAX) } else { None };
 
-/// Output channels per tile.
+/// Output channels per tile: one 4-lane vector, so a tap's weights for the tile are one load.
 const MR: usize = 4;
-/// Columns per tile: two 4-lane vectors. With MR = 4 that is 8 accumulators, which with the two
-/// input vectors and a weight leave spare registers even on x86's 16 (tract's 8×8 tile needs 16
-/// accumulators alone and spills in wasm).
+/// Conv columns per tile: 8 accumulators. With the tap row's weight vectors and the broadcast
+/// inputs in flight that is 14 live vectors, inside the 15 that V8 allocates on x86-64; 12
+/// columns spill there (the paper encoder 2.6× slower in node's V8 14.6).
 const NR: usize = 8;
 
 /// The geometry of a conv (stride 1, no dilation, one group) followed by a block max-pool.
@@ -167,8 +162,6 @@ impl ConvReluPool {
         let padded_width = (tiles * NR + kw - 1).max(w + left);
         let padded_height = oh * ph + kh - 1;
         let padded_plane = padded_height * padded_width;
-        let mut padded = vec![0f32; cin * padded_plane];
-        let mut row_max = vec![0f32; MR * tiles * NR];
         let per_block = cin * kh * kw * MR;
         let mut out = vec![0f32; input.len() / sample_len * channels * oh * ow];
         #[cfg(target_arch = "x86_64")]
@@ -181,6 +174,11 @@ impl ConvReluPool {
                 return Some(out);
             }
         }
+        let mut padded = vec![0f32; cin * padded_plane];
+        // Pool widths that divide a tile fold in registers; others keep a conv row's running
+        // maximum here, one vector of MR channels per column.
+        let mut row_max = if NR.is_multiple_of(pw) { Vec::new() } else { vec![f32x4::ZERO; tiles * NR] };
+        let floor = f32x4::splat(self.floor);
         for (sample, out) in input.chunks_exact(sample_len).zip(out.chunks_exact_mut(channels * oh * ow)) {
             for (plane, padded) in sample.chunks_exact(h * w).zip(padded.chunks_exact_mut(padded_plane)) {
                 for (y, row) in plane.chunks_exact(w).enumerate().take(padded_height.saturating_sub(top)) {
@@ -192,32 +190,55 @@ impl ConvReluPool {
                 for (j, b) in bias.iter_mut().enumerate() {
                     *b = self.bias.get(block * MR + j).copied().unwrap_or(0.0);
                 }
+                let bias = f32x4::new(bias);
+                let lanes = MR.min(channels - block * MR);
+                // Lane j of a pooled vector is channel block·MR + j.
+                let mut store = |i: usize, col: usize, v: f32x4| {
+                    for (j, &v) in v.to_array().iter().enumerate().take(lanes) {
+                        out[((block * MR + j) * oh + i) * ow + col] = v;
+                    }
+                };
+                let conv = |r: usize, t: usize| {
+                    let origin = r * padded_width + t * NR;
+                    // Fixed kernel sizes let the compiler unroll the taps.
+                    match (kh, kw) {
+                        (3, 3) => tile::<3, 3>(&padded, padded_plane, padded_width, origin, weights, bias),
+                        _ => tile_any_width(&padded, padded_plane, padded_width, origin, weights, kh, kw, bias),
+                    }
+                };
                 for i in 0..oh {
-                    for r in i * ph..(i + 1) * ph {
+                    let rows = i * ph..(i + 1) * ph;
+                    if row_max.is_empty() {
+                        let per_tile = NR / pw;
                         for t in 0..tiles {
-                            let origin = r * padded_width + t * NR;
-                            // Fixed kernel sizes let the compiler unroll the taps.
-                            let acc = match (kh, kw) {
-                                (3, 3) => tile(&padded, padded_plane, padded_width, origin, weights, cin, 3, 3, bias),
-                                _ => tile(&padded, padded_plane, padded_width, origin, weights, cin, kh, kw, bias),
-                            };
-                            // acc > best ? acc : best over the block's rows (from the floor): a
-                            // NaN never wins, as in the pool this replaces.
-                            for (j, acc) in acc.iter().enumerate() {
-                                for (v, &a) in acc.iter().enumerate() {
-                                    let slot = &mut row_max[(j * tiles + t) * NR + v * 4..][..4];
-                                    let best = if r == i * ph { f32x4::splat(self.floor) } else { load(slot, 0) };
-                                    slot.copy_from_slice(&a.simd_gt(best).select(a, best).to_array());
+                            let mut best = [floor; NR];
+                            for r in rows.clone() {
+                                let acc = conv(r, t);
+                                match pw {
+                                    1 => fold::<1>(&mut best, &acc),
+                                    2 => fold::<2>(&mut best, &acc),
+                                    4 => fold::<4>(&mut best, &acc),
+                                    _ => fold::<NR>(&mut best, &acc),
+                                }
+                            }
+                            for (b, &v) in best.iter().enumerate().take(per_tile) {
+                                let col = t * per_tile + b;
+                                if col < ow {
+                                    store(i, col, v);
                                 }
                             }
                         }
-                    }
-                    for j in 0..MR.min(channels - block * MR) {
-                        let c = block * MR + j;
-                        let dst = &mut out[(c * oh + i) * ow..][..ow];
-                        let src = &row_max[j * tiles * NR..][..ow * pw];
-                        for (d, cells) in dst.iter_mut().zip(src.chunks_exact(pw)) {
-                            *d = cells.iter().fold(self.floor, |m, &v| if v > m { v } else { m });
+                    } else {
+                        for r in rows.clone() {
+                            for t in 0..tiles {
+                                let acc = conv(r, t);
+                                for (slot, &a) in row_max[t * NR..][..NR].iter_mut().zip(&acc) {
+                                    *slot = keep_max(if r == i * ph { floor } else { *slot }, a);
+                                }
+                            }
+                        }
+                        for (col, cells) in row_max.chunks_exact(pw).take(ow).enumerate() {
+                            store(i, col, cells.iter().fold(floor, |m, &a| keep_max(m, a)));
                         }
                     }
                 }
@@ -315,34 +336,84 @@ fn madd(a: f32x4, b: f32x4, c: f32x4) -> f32x4 {
     }
 }
 
-/// One tile: MR output channels × NR columns of conv row `origin / padded_width`, bias included:
-/// Σ over input channels and taps of weight × input, the input read straight from the padded
-/// planes (no im2col copy).
+/// `best` keeps, in slot b, the running maximum of the accumulators of pool block b (`PW`
+/// columns each); a NaN never wins.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn tile(
+fn fold<const PW: usize>(best: &mut [f32x4; NR], acc: &[f32x4; NR]) {
+    for (p, &a) in acc.iter().enumerate() {
+        best[p / PW] = keep_max(best[p / PW], a);
+    }
+}
+
+/// `a > best ? a : best` per lane: a NaN `a` never replaces `best` (as in the pool this fuses).
+#[inline(always)]
+fn keep_max(best: f32x4, a: f32x4) -> f32x4 {
+    #[cfg(target_arch = "wasm32")]
+    {
+        // pmax(best, a) = best < a ? a : best: one instruction.
+        use core::arch::wasm32::{f32x4_pmax, v128};
+        bytemuck::cast(f32x4_pmax(bytemuck::cast::<f32x4, v128>(best), bytemuck::cast(a)))
+    }
+    #[cfg(not(target_arch = "wasm32"))]
+    {
+        a.simd_gt(best).select(a, best)
+    }
+}
+
+/// One tile: MR output channels (one vector) at NR consecutive columns of conv row
+/// `origin / padded_width`, bias included, for a `KH` × `KW` kernel. Per input channel and
+/// kernel row, the row's KW weight vectors are loaded once, and each input value is broadcast
+/// once and used by every tap that reads it: in input-column order only one broadcast is live.
+/// Every index is a constant once unrolled, so the accumulators stay in registers.
+#[inline(always)]
+fn tile<const KH: usize, const KW: usize>(
     padded: &[f32],
     padded_plane: usize,
     padded_width: usize,
     origin: usize,
     weights: &[f32],
-    cin: usize,
+    bias: f32x4,
+) -> [f32x4; NR] {
+    let mut acc = [bias; NR];
+    for (ci, filter) in weights.chunks_exact(KH * KW * MR).enumerate() {
+        for (dy, taps) in filter.chunks_exact(KW * MR).enumerate() {
+            let row = &padded[ci * padded_plane + origin + dy * padded_width..][..NR + KW - 1];
+            for (q, &x) in row.iter().enumerate() {
+                let x = f32x4::splat(x);
+                for dx in 0..KW {
+                    // Tap dx of column p = q − dx reads input column q.
+                    if let Some(p) = q.checked_sub(dx).filter(|&p| p < NR) {
+                        acc[p] = madd(load(taps, dx * MR), x, acc[p]);
+                    }
+                }
+            }
+        }
+    }
+    acc
+}
+
+/// [`tile`] for any kernel width: the taps in a loop, each over the tile's columns (unrolled).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn tile_any_width(
+    padded: &[f32],
+    padded_plane: usize,
+    padded_width: usize,
+    origin: usize,
+    weights: &[f32],
     kh: usize,
     kw: usize,
-    bias: [f32; MR],
-) -> [[f32x4; 2]; MR] {
-    let mut acc = bias.map(|b| [f32x4::splat(b); 2]);
-    let mut taps = weights.chunks_exact(MR);
-    for ci in 0..cin {
-        for dy in 0..kh {
+    bias: f32x4,
+) -> [f32x4; NR] {
+    let mut acc = [bias; NR];
+    for (ci, filter) in weights.chunks_exact(kh * kw * MR).enumerate() {
+        for (dy, taps) in filter.chunks_exact(kw * MR).enumerate() {
             let row = &padded[ci * padded_plane + origin + dy * padded_width..][..NR + kw - 1];
-            for dx in 0..kw {
-                let (x0, x1) = (load(row, dx), load(row, dx + 4));
-                let Some(tap) = taps.next() else { return acc };
-                for (acc, &wj) in acc.iter_mut().zip(tap) {
-                    let wj = f32x4::splat(wj);
-                    acc[0] = madd(wj, x0, acc[0]);
-                    acc[1] = madd(wj, x1, acc[1]);
+            for (dx, tap) in taps.chunks_exact(MR).enumerate() {
+                let weight = load(tap, 0);
+                let inputs = &row[dx..][..NR];
+                for (acc, &x) in acc.iter_mut().zip(inputs) {
+                    *acc = madd(weight, f32x4::splat(x), *acc);
                 }
             }
         }

@@ -71,6 +71,10 @@ fn the_fused_kernel_matches_a_naive_convolution_for_odd_sizes_paddings_and_pools
         (1, (6, 5), (5, 3), [2, 0, 1, 2], (1, 3), 3),
         (4, (5, 40), (1, 1), [0, 0, 0, 0], (3, 3), 1),
         (2, (4, 3), (2, 4), [0, 3, 1, 0], (1, 1), 7),
+        // Pool widths of a whole tile (8) and past one (10, 12): the portable kernel's row path.
+        (2, (4, 35), (3, 3), [1, 1, 1, 1], (2, 8), 5),
+        (1, (3, 25), (3, 3), [1, 1, 1, 1], (1, 10), 6),
+        (3, (5, 30), (3, 3), [1, 1, 1, 1], (2, 12), 4),
         // 3 × 3 with pool widths 1, 2 and 4: the shapes of the CPU's FMA kernel, with channel
         // counts below, at and past one and two vectors of 8 and 16, rows that end inside a
         // tile, odd pool heights and one-sided padding.
@@ -214,14 +218,15 @@ fn the_rewrite_fuses_every_conv_block_and_changes_nothing() {
 }
 
 #[test]
-fn natively_the_encoder_fuses_its_convs_where_the_cpu_has_fma() {
-    // With AVX2 + FMA (or AVX-512) every block runs the fused FMA kernel; without, tract's own
-    // conv kernels are the faster ones and only the pools are rewritten. The browser suite
-    // checks the wasm plan against native golden descriptors.
+fn the_encoder_fuses_its_convs_where_its_kernels_are_the_faster() {
+    // In wasm (this test runs under wasmtime too) every block runs the portable fused kernel.
+    // Natively, with AVX2 + FMA (or AVX-512) every block runs the fused FMA kernel; without,
+    // tract's own conv kernels are the faster ones and only the pools are rewritten.
     let arch = Architecture::default_cpu();
     let ops = Encoder::from_onnx_bytes(&encoder_onnx(&arch, &random_weights(&arch, 3)).unwrap()).unwrap().plan_ops();
-    assert_eq!(mmplace_model::conv_pool::FUSED_INPUT_CHANNELS, None);
-    let (fused, pools) = if fma_cpu() { (4, 0) } else { (0, 4) };
+    let wasm = cfg!(target_arch = "wasm32");
+    assert_eq!(mmplace_model::conv_pool::FUSED_INPUT_CHANNELS, wasm.then_some(usize::MAX));
+    let (fused, pools) = if wasm || fma_cpu() { (4, 0) } else { (0, 4) };
     assert_eq!(ops.iter().filter(|o| *o == "ConvReluPool").count(), fused, "{ops:?}");
     assert_eq!(ops.iter().filter(|o| *o == "BlockMaxPool").count(), pools, "{ops:?}");
 }
