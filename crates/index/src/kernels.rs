@@ -179,7 +179,7 @@ impl CompactQuery {
         CompactQuery { weights, base: base as f32, chunks, half, tail, scale: scale as f32, slack }
     }
 
-    /// Σ c·q in integers (one entry's codes).
+    /// Σ c·q in integers (one entry's codes), 4-lane (SSE2, wasm SIMD128).
     #[inline]
     fn int_dot(&self, codes: &[u8]) -> i32 {
         let (mut a, mut b) = (i32x4::ZERO, i32x4::ZERO);
@@ -189,25 +189,45 @@ impl CompactQuery {
             a += i16x8::from_u8x16_low(v).dot(*lo);
             b += i16x8::from_u8x16_high(v).dot(*hi);
         }
-        // A last half chunk (248 = 15·16 + 8 codes by default) in one more vector.
-        let (half, rest) = match (rest.len() >= 8, &self.half) {
+        (a + b).reduce_add().wrapping_add(self.rest_dot(rest))
+    }
+
+    /// [`Self::int_dot`] with AVX2: 16 codes widened to i16 and multiplied pairwise by one
+    /// instruction (`vpmaddwd` on 256 bits), the same integers summed.
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    fn int_dot_avx2(&self, simd: pulp::x86::V3, codes: &[u8]) -> i32 {
+        use core::arch::x86_64::{__m128i, __m256i};
+        let (full, rest) = codes.split_at(self.chunks.len() * CODE_CHUNK);
+        let mut acc = simd.avx._mm256_setzero_si256();
+        for (c, q) in full.chunks_exact(CODE_CHUNK).zip(&self.chunks) {
+            let c: [u8; CODE_CHUNK] = c.try_into().expect("16 codes");
+            let c = simd.avx2._mm256_cvtepu8_epi16(bytemuck::cast::<_, __m128i>(c));
+            acc = simd.avx2._mm256_add_epi32(acc, simd.avx2._mm256_madd_epi16(c, bytemuck::cast::<_, __m256i>(*q)));
+        }
+        let lanes: [i32; 8] = bytemuck::cast(acc);
+        lanes.iter().fold(self.rest_dot(rest), |s, &v| s.wrapping_add(v))
+    }
+
+    /// Σ c·q over the codes past the last whole chunk: a half chunk (248 = 15·16 + 8 codes by
+    /// default) in one vector, the rest one by one.
+    #[inline(always)]
+    fn rest_dot(&self, rest: &[u8]) -> i32 {
+        let (half, rest, tail) = match (rest.len() >= 8, &self.half) {
             (true, Some(q)) => {
                 let mut v = [0u8; 16];
                 v[..8].copy_from_slice(&rest[..8]);
-                a += i16x8::from_u8x16_low(u8x16::new(v)).dot(*q);
-                (true, &rest[8..])
+                (i16x8::from_u8x16_low(u8x16::new(v)).dot(*q).reduce_add(), &rest[8..], &self.tail[8..])
             }
-            _ => (false, rest),
+            _ => (0, rest, &self.tail[..]),
         };
-        let tail = if half { &self.tail[8..] } else { &self.tail[..] };
-        let tail: i32 = rest.iter().zip(tail).map(|(&c, &q)| i32::from(c) * i32::from(q)).sum();
-        (a + b).reduce_add() + tail
+        rest.iter().zip(tail).fold(half, |s, (&c, &q)| s.wrapping_add(i32::from(c) * i32::from(q)))
     }
 
     /// The distance from the integer dot product.
-    #[inline]
-    fn approx_distance(&self, energy: f32, codes: &[u8]) -> f32 {
-        self.base + energy - 2.0 * self.scale * self.int_dot(codes) as f32
+    #[inline(always)]
+    fn approx_distance(&self, energy: f32, int_dot: i32) -> f32 {
+        self.base + energy - 2.0 * self.scale * int_dot as f32
     }
 
     /// The distance in f32, as the matches report it.
@@ -287,6 +307,57 @@ pub fn compact_scan(
     allowed: Option<&[usize]>,
     tops: &mut [TopK],
 ) {
+    // With AVX2 (picked at run time: the build targets plain x86-64) the whole scan is compiled
+    // for it, with the 256-bit integer dot product.
+    #[cfg(target_arch = "x86_64")]
+    if let Some(simd) = pulp::x86::V3::try_new() {
+        // The dot product is inlined into the scan too (as everything in it must be), so that
+        // the intrinsics compile for AVX2 rather than as calls.
+        return simd.vectorize(
+            #[inline(always)]
+            || {
+                scan_codes(
+                    codes,
+                    energy,
+                    max_energy,
+                    queries,
+                    allowed,
+                    tops,
+                    #[inline(always)]
+                    |q: &CompactQuery, c: &[u8]| q.int_dot_avx2(simd, c),
+                )
+            },
+        );
+    }
+    scan_codes(codes, energy, max_energy, queries, allowed, tops, CompactQuery::int_dot);
+}
+
+/// Entry `i` (`codes`, `energy`) offered to every query's shortlist.
+#[inline(always)]
+fn score_entry(
+    i: usize,
+    codes: &[u8],
+    energy: f32,
+    queries: &[CompactQuery],
+    lists: &mut [Shortlist],
+    int_dot: &impl Fn(&CompactQuery, &[u8]) -> i32,
+) {
+    for (q, list) in queries.iter().zip(lists.iter_mut()) {
+        list.offer(q.approx_distance(energy, int_dot(q, codes)), i);
+    }
+}
+
+/// [`compact_scan`] with the integer dot product `int_dot`.
+#[inline(always)]
+fn scan_codes(
+    codes: &[u8],
+    energy: &[f32],
+    max_energy: f32,
+    queries: &[CompactQuery],
+    allowed: Option<&[usize]>,
+    tops: &mut [TopK],
+    int_dot: impl Fn(&CompactQuery, &[u8]) -> i32,
+) {
     let Some(first) = queries.first() else { return };
     let dims = first.weights.len();
     debug_assert!(energy.iter().all(|e| e.abs() <= max_energy), "max_energy must bound every energy");
@@ -294,15 +365,18 @@ pub fn compact_scan(
     let energy_slack = 4.0 * f32::EPSILON * max_energy;
     let mut lists: Vec<Shortlist> =
         tops.iter().zip(queries).map(|(t, q)| Shortlist::new(t.k, q.slack + energy_slack)).collect();
-    let mut score = |i: usize| {
-        let c = &codes[i * dims..(i + 1) * dims];
-        for (q, list) in queries.iter().zip(lists.iter_mut()) {
-            list.offer(q.approx_distance(energy[i], c), i);
-        }
-    };
+    // Plain loops (no closure the compiler might outline): the AVX2 build needs all of it inline.
     match allowed {
-        Some(list) => list.iter().for_each(|&i| score(i)),
-        None => (0..energy.len()).for_each(&mut score),
+        Some(list) => {
+            for &i in list {
+                score_entry(i, &codes[i * dims..(i + 1) * dims], energy[i], queries, &mut lists, &int_dot);
+            }
+        }
+        None => {
+            for (i, (c, &e)) in codes.chunks_exact(dims).zip(energy).enumerate() {
+                score_entry(i, c, e, queries, &mut lists, &int_dot);
+            }
+        }
     }
     for ((q, list), top) in queries.iter().zip(lists).zip(tops.iter_mut()) {
         let bound = list.bound;
@@ -337,6 +411,35 @@ mod tests {
             let b: Vec<f32> = (0..n).map(|i| (i * i) as f32 * 0.01).collect();
             let want: f64 = a.iter().zip(&b).map(|(x, y)| f64::from(*x) * f64::from(*y)).sum();
             assert!((f64::from(dot(&a, &b)) - want).abs() < 1e-3, "n = {n}");
+        }
+    }
+
+    #[test]
+    fn integer_dot_products_equal_a_plain_sum_on_every_instruction_set() {
+        // Lengths around one chunk of 16, the half chunk of 8 and the default 248; codes up to 255.
+        let mut next = uniform(0x0123_4567_89ab_cdef);
+        for dims in [1usize, 7, 8, 9, 15, 16, 17, 24, 31, 248, 250, 600] {
+            let y: Vec<f32> = (0..dims).map(|_| (-1.0 + 2.0 * next()) as f32).collect();
+            let (low, step) = (vec![0.0f32; dims], vec![0.01f32; dims]);
+            let q = CompactQuery::new(&y, &low, &step, 0.0);
+            let weights: Vec<i64> = q
+                .chunks
+                .iter()
+                .flat_map(|[lo, hi]| lo.to_array().into_iter().chain(hi.to_array()))
+                .chain(q.tail.iter().copied())
+                .map(i64::from)
+                .collect();
+            assert_eq!(weights.len(), dims);
+            for k in 0..20 {
+                let codes: Vec<u8> =
+                    (0..dims).map(|d| if k == 0 { 255 } else { (256.0 * next()) as u8 ^ (d as u8 & 1) }).collect();
+                let want: i64 = codes.iter().zip(&weights).map(|(&c, &w)| i64::from(c) * w).sum();
+                assert_eq!(i64::from(q.int_dot(&codes)), want, "dims {dims}");
+                #[cfg(target_arch = "x86_64")]
+                if let Some(simd) = pulp::x86::V3::try_new() {
+                    assert_eq!(i64::from(q.int_dot_avx2(simd, &codes)), want, "dims {dims}, AVX2");
+                }
+            }
         }
     }
 
