@@ -189,16 +189,19 @@ impl Job<'_> {
         let (weights, _) = S::as_simd_f32s(&self.conv.packed);
         let (biases, _) = S::as_simd_f32s(&self.conv.bias);
         let floor = simd.splat_f32s(self.floor);
-        // One block's pooled values, channel-minor (as the vectors hold them): stored whole,
-        // then written to the channel planes in one pass per block.
-        let cells = oh * tiles * PB;
+        // One pooled row of a block, channel-minor (as the vectors hold them), then written to
+        // the block's channel planes: a row (a few KiB) stays in L1 for the transposing copy,
+        // where a whole block's output went through L2 once per channel.
+        let cells = tiles * PB;
         let mut stage = vec![0f32; cells * block_width];
         for (block, (weights, bias)) in weights.chunks_exact(cin * 9 * NV).zip(biases.chunks_exact(NV)).enumerate() {
             let bias: [S::f32s; NV] = core::array::from_fn(|v| bias[v]);
-            {
-                let (staged, _) = S::as_mut_simd_f32s(&mut stage);
-                let mut staged = staged.chunks_exact_mut(NV);
-                for i in 0..oh {
+            let first = block * block_width;
+            let channels = first..(first + block_width).min(self.channels);
+            for i in 0..oh {
+                {
+                    let (staged, _) = S::as_mut_simd_f32s(&mut stage);
+                    let mut staged = staged.chunks_exact_mut(NV);
                     for t in 0..tiles {
                         let origin = i * ph * width + t * PB * PW;
                         let best = pooled_tile::<S, NV, PB, PW>(simd, &planes, origin, ph, weights, bias, floor);
@@ -210,12 +213,9 @@ impl Job<'_> {
                         }
                     }
                 }
-            }
-            let first = block * block_width;
-            for (lane, c) in (first..(first + block_width).min(self.channels)).enumerate() {
-                let plane = &mut self.out[c * oh * ow..][..oh * ow];
-                for (row, staged) in plane.chunks_exact_mut(ow).zip(stage.chunks_exact(tiles * PB * block_width)) {
-                    for (x, cell) in row.iter_mut().zip(staged.chunks_exact(block_width)) {
+                for (lane, c) in channels.clone().enumerate() {
+                    let row = &mut self.out[(c * oh + i) * ow..][..ow];
+                    for (x, cell) in row.iter_mut().zip(stage.chunks_exact(block_width)) {
                         *x = cell[lane];
                     }
                 }

@@ -147,6 +147,20 @@ impl ConvReluPool {
     /// channel-major. `None` when `input` is not a whole number of samples.
     pub fn run(&self, input: &[f32]) -> Option<Vec<f32>> {
         let s = &self.shape;
+        let sample_len = s.input_channels.checked_mul(s.input.0)?.checked_mul(s.input.1)?;
+        let (oh, ow) = s.output()?;
+        if sample_len == 0 || !input.len().is_multiple_of(sample_len) {
+            return None;
+        }
+        let mut out = vec![0f32; input.len() / sample_len * self.bias.len() * oh * ow];
+        self.run_into(input, &mut out)?;
+        Some(out)
+    }
+
+    /// [`Self::run`] into `out`, which must hold exactly `C·oh·ow` values per sample (the op
+    /// writes straight into its output tensor). `None` when the sizes do not fit.
+    pub fn run_into(&self, input: &[f32], out: &mut [f32]) -> Option<()> {
+        let s = &self.shape;
         let (cin, (h, w), (kh, kw), (ph, pw)) = (s.input_channels, s.input, s.kernel, s.pool);
         let (oh, ow) = s.output()?;
         let channels = self.bias.len();
@@ -163,7 +177,9 @@ impl ConvReluPool {
         let padded_height = oh * ph + kh - 1;
         let padded_plane = padded_height * padded_width;
         let per_block = cin * kh * kw * MR;
-        let mut out = vec![0f32; input.len() / sample_len * channels * oh * ow];
+        if out.len() != input.len() / sample_len * channels * oh * ow {
+            return None;
+        }
         #[cfg(target_arch = "x86_64")]
         if let Some(fma) = &self.fma {
             let done = input
@@ -171,7 +187,7 @@ impl ConvReluPool {
                 .zip(out.chunks_exact_mut(channels * oh * ow))
                 .all(|(sample, out)| fma.run(s, channels, self.floor, sample, out));
             if done {
-                return Some(out);
+                return Some(());
             }
         }
         let mut padded = vec![0f32; cin * padded_plane];
@@ -244,7 +260,7 @@ impl ConvReluPool {
                 }
             }
         }
-        Some(out)
+        Some(())
     }
 }
 
@@ -299,10 +315,11 @@ impl EvalOp for ConvReluPool {
             s.input.1
         );
         let values = input.try_as_plain_ram()?.as_slice::<f32>()?;
-        let out =
-            self.run(values).with_context(|| format!("ConvReluPool: {} values for shape {dims:?}", values.len()))?;
         let (oh, ow) = s.output().context("ConvReluPool: empty geometry")?;
-        Ok(tvec!(Tensor::from_shape(&[dims[0], self.bias.len(), oh, ow], &out)?.into_tvalue()))
+        let mut out = Tensor::zero::<f32>(&[dims[0], self.bias.len(), oh, ow])?;
+        self.run_into(values, out.try_as_plain_ram_mut()?.as_slice_mut::<f32>()?)
+            .with_context(|| format!("ConvReluPool: {} values for shape {dims:?}", values.len()))?;
+        Ok(tvec!(out.into_tvalue()))
     }
 }
 

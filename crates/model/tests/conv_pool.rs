@@ -160,6 +160,14 @@ fn the_fused_kernel_refuses_sizes_that_do_not_add_up() {
     let op = ConvReluPool::new(shape, &w, &b, 0.0).unwrap();
     assert!(op.run(&[0.0; 31]).is_none(), "not a whole sample");
     assert_eq!(op.run(&[]).unwrap(), Vec::<f32>::new(), "no samples, no output");
+    // Into a caller's buffer (as the op writes into its output tensor): 2 channels × 2 × 2.
+    let x: Vec<f32> = (0..32).map(|i| i as f32 / 31.0).collect();
+    let mut short = vec![f32::NAN; 7];
+    assert!(op.run_into(&x, &mut short).is_none(), "an output buffer a value short");
+    assert!(short.iter().all(|v| v.is_nan()), "and nothing written into it");
+    let mut exact = vec![f32::NAN; 8];
+    assert_eq!(op.run_into(&x, &mut exact), Some(()));
+    assert_eq!(exact, op.run(&x).unwrap());
     assert!(ConvReluPool::new(shape, &w[..35], &b, 0.0).is_none(), "weights short");
     assert!(ConvReluPool::new(shape, &w, &[], 0.0).is_none(), "no output channels");
     let too_big = ConvPoolShape { kernel: (7, 7), padding: [0; 4], ..shape };
