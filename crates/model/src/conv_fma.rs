@@ -88,6 +88,13 @@ impl FmaConv {
         Some(Self::with_tile(lanes, tile, shape, weights, bias))
     }
 
+    /// What runs, for profiles: the instruction set and the tile.
+    pub(crate) fn describe(&self) -> String {
+        let set = if self.lanes == 16 { "AVX-512" } else { "AVX2 + FMA" };
+        let Tile { nv, pb, pw } = self.tile;
+        format!("{set} kernel, tiles of {} channels × {pb} pool blocks of {pw}", nv * self.lanes)
+    }
+
     /// Packed for `lanes` f32 per vector and a given tile (the weights must fit `shape`).
     fn with_tile(lanes: usize, tile: Tile, shape: &ConvPoolShape, weights: &[f32], bias: &[f32]) -> Self {
         let per_channel = shape.input_channels * 9;

@@ -286,8 +286,14 @@ impl Op for ConvReluPool {
 
     fn info(&self) -> TractResult<Vec<String>> {
         let s = &self.shape;
+        // Which kernel runs, so a profile on another CPU says what it measured.
+        let portable = || format!("portable kernel, tiles of {MR} channels × {NR} columns");
+        #[cfg(target_arch = "x86_64")]
+        let kernel = self.fma.as_ref().map_or_else(portable, |fma| fma.describe());
+        #[cfg(not(target_arch = "x86_64"))]
+        let kernel = portable();
         Ok(vec![format!(
-            "{} → {} channels, kernel {:?}, padding {:?}, pool {:?}, floor {}",
+            "{} → {} channels, kernel {:?}, padding {:?}, pool {:?}, floor {}; {kernel}",
             s.input_channels,
             self.bias.len(),
             s.kernel,

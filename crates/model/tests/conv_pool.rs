@@ -168,6 +168,9 @@ fn the_fused_kernel_refuses_sizes_that_do_not_add_up() {
     let mut exact = vec![f32::NAN; 8];
     assert_eq!(op.run_into(&x, &mut exact), Some(()));
     assert_eq!(exact, op.run(&x).unwrap());
+    // A profile names the kernel that ran.
+    let info = tract_onnx::tract_core::ops::Op::info(&op).unwrap().join(" ");
+    assert_eq!(info.contains("portable kernel"), !op.uses_fma_kernel(), "{info}");
     assert!(ConvReluPool::new(shape, &w[..35], &b, 0.0).is_none(), "weights short");
     assert!(ConvReluPool::new(shape, &w, &[], 0.0).is_none(), "no output channels");
     let too_big = ConvPoolShape { kernel: (7, 7), padding: [0; 4], ..shape };
