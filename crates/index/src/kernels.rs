@@ -209,6 +209,12 @@ impl CompactQuery {
         lanes.iter().fold(self.rest_dot(rest), |s, &v| s.wrapping_add(v))
     }
 
+    /// [`Self::int_dot`] of two entries (the portable scan's pair step).
+    #[inline]
+    fn int_dot2(&self, a: &[u8], b: &[u8]) -> [i32; 2] {
+        [self.int_dot(a), self.int_dot(b)]
+    }
+
     /// [`Self::int_dot_avx2`] of two entries at once: each chunk of the query is loaded once
     /// for both, and the two sums are independent chains.
     #[cfg(target_arch = "x86_64")]
@@ -356,9 +362,7 @@ pub fn compact_scan(
             },
         );
     }
-    scan_codes(codes, energy, max_energy, queries, allowed, tops, CompactQuery::int_dot, |q, a, b| {
-        [q.int_dot(a), q.int_dot(b)]
-    });
+    scan_codes(codes, energy, max_energy, queries, allowed, tops, CompactQuery::int_dot, CompactQuery::int_dot2);
 }
 
 /// Entry `i` (`codes`, `energy`) offered to every query's shortlist.
@@ -607,7 +611,6 @@ mod tests {
                     let mut tops: Vec<TopK> = queries.iter().map(|_| TopK::new(k)).collect();
                     compact_scan(&codes, &energy, max_abs(&energy), &queries, subset, &mut tops);
                     let mut portable: Vec<TopK> = queries.iter().map(|_| TopK::new(k)).collect();
-                    let pair = |q: &CompactQuery, a: &[u8], b: &[u8]| [q.int_dot(a), q.int_dot(b)];
                     let max_energy = max_abs(&energy);
                     scan_codes(
                         &codes,
@@ -617,7 +620,7 @@ mod tests {
                         subset,
                         &mut portable,
                         CompactQuery::int_dot,
-                        pair,
+                        CompactQuery::int_dot2,
                     );
                     // And each query alone, which takes the single-query scan (four streams).
                     for (q, (fast, slow)) in queries.iter().zip(tops.iter_mut().zip(portable.iter_mut())) {
@@ -633,7 +636,7 @@ mod tests {
                                     subset,
                                     &mut alone,
                                     CompactQuery::int_dot,
-                                    pair,
+                                    CompactQuery::int_dot2,
                                 );
                             } else {
                                 compact_scan(&codes, &energy, max_energy, one, subset, &mut alone);
