@@ -4,16 +4,21 @@
 //!
 //! Why its own kernel: tract lowers a conv to im2col + a GEMM and then pools the stored conv
 //! output; on the default encoder that is 40 % more time than onnxruntime's direct convolution
-//! natively. Here the input is read straight from zero-padded planes, each vector holds the
-//! same position for 8 (or 16) output channels, and the positions of a tile are whole pool blocks
-//! along a row, so the pool is an element-wise max of accumulators, folded over the block's rows
-//! in registers: only the pooled output is written. The vector code is written once over
-//! [`pulp::Simd`]; `pulp` detects the instruction set and compiles the loop for each.
+//! natively. Here the input is read straight from zero-padded planes (no im2col), each vector
+//! holds the same position for 8 (or 16) output channels, and only the pooled output is
+//! written. The vector code is written once over [`pulp::Simd`]; `pulp` detects the instruction
+//! set and compiles the loop for each.
 //!
-//! A tile is `NV` vectors of output channels × `PB` pool blocks of `PW` positions: `NV·PB·PW`
-//! accumulators, each multiply-add taking a weight vector and a broadcast input value. With
-//! AVX2's 16 registers that is 8 (12 measured slower in every arrangement tried: the loop
-//! spills), with AVX-512's 32 it is 16 (not measured: no AVX-512 machine was at hand).
+//! Two tile kinds ([`Tile`]), each `NV` vectors of output channels by some columns of a conv
+//! row, each multiply-add taking a weight vector and a broadcast input value:
+//!
+//! - **Columns**, for layers with many inputs: 12 accumulators with AVX2 (16 with AVX-512) in a
+//!   flat loop over the taps, as a GEMM kernel runs. 12, not 8, because on Zen 2 an FMA takes 5
+//!   cycles and two issue per cycle, so 8 chains leave a fifth of the units idle (the paper
+//!   encoder's blocks 2–4 went 20.0 → 18.6 ms there). Each row's maxima go to a row buffer in
+//!   L1, pooled across after: any pool width.
+//! - **Blocks**, for the first layer (few inputs, so few taps per tile): whole pool blocks along
+//!   a row, their rows folded in registers (8 accumulators, 16 with AVX-512), no row buffer.
 //!
 //! In wasm the same loop through `pulp`'s relaxed-SIMD build ran the paper encoder at 1.07× of
 //! onnxruntime-web's time in chromium against 0.81× for the portable kernel of `conv_pool`,
@@ -33,36 +38,49 @@ pub(crate) fn lanes() -> Option<usize> {
     }
 }
 
-/// One tile shape: `nv` channel vectors × `pb` pool blocks of `pw` positions along a row.
+/// One tile shape.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-struct Tile {
-    nv: usize,
-    pb: usize,
-    pw: usize,
+enum Tile {
+    /// `nv` channel vectors × `pb` whole pool blocks of `pw` columns, each block's rows folded
+    /// in registers: for few input channels, where a tile's taps are few and staging every
+    /// conv row would cost as much as they do.
+    Blocks { nv: usize, pb: usize, pw: usize },
+    /// `nv` channel vectors × `cols` conv columns of one row, whatever the pool: each row's
+    /// maxima are staged in L1 and pooled across after.
+    Columns { nv: usize, cols: usize },
 }
 
-/// The tile for `channels` outputs and pool width `pw` at `lanes` f32 per vector, or `None`
-/// where this kernel has none (then tract's conv runs).
-fn tile_for(lanes: usize, channels: usize, pw: usize) -> Option<Tile> {
+impl Tile {
+    fn nv(self) -> usize {
+        match self {
+            Tile::Blocks { nv, .. } | Tile::Columns { nv, .. } => nv,
+        }
+    }
+}
+
+/// Input channels up to which a layer takes [`Tile::Blocks`] (the first layer has one). On a
+/// Zen 2 EPYC: the paper encoder's first block (1 input) 1.07 ms that way against 1.9 ms on 12
+/// columns, a block of 8 inputs 0.035 against 0.044 ms, but with 16 inputs the columns win (the
+/// default encoder's second block 0.247 → 0.232 ms).
+const FEW_INPUTS: usize = 8;
+
+/// The tile for `cin → channels` at `lanes` f32 per vector and pool width `pw`.
+///
+/// A multiply-add waits on its accumulator's previous one, so a tile runs at peak only with at
+/// least (FMA latency × FMA units) accumulators: 8 on CPUs with a 4-cycle FMA (Zen 3, Intel
+/// since Skylake), 10 on Zen 2 (5 cycles). In AVX2's 16 registers, 12 (2 channel vectors × 6
+/// columns) leave room for the weights and the broadcast input; AVX-512's 32 take 16. A
+/// [`Tile::Blocks`] holds 8 (16), since the block maxima need registers beside them.
+fn tile_for(lanes: usize, cin: usize, channels: usize, pw: usize) -> Tile {
     let nv = if channels > lanes { 2 } else { 1 };
-    // Accumulators: 8 of AVX2's 16 registers (12 spill: measured 2–10× slower in every
-    // arrangement tried), 16 of AVX-512's 32 (the same share of the register file).
-    let pb = match (lanes, nv, pw) {
-        (8, 2, 4) => 1,
-        (8, 2, 2) => 2,
-        (8, 2, 1) => 4,
-        (8, 1, 4) => 2,
-        (8, 1, 2) => 4,
-        (8, 1, 1) => 8,
-        (16, 2, 4) => 2,
-        (16, 2, 2) => 4,
-        (16, 2, 1) => 8,
-        (16, 1, 4) => 4,
-        (16, 1, 2) => 8,
-        (16, 1, 1) => 16,
-        _ => return None,
+    let blocks = match (lanes, nv, pw) {
+        (8 | 16, _, 1 | 2 | 4) => Some(lanes / (nv * pw)),
+        _ => None,
     };
-    Some(Tile { nv, pb, pw })
+    match blocks {
+        Some(pb) if cin <= FEW_INPUTS => Tile::Blocks { nv, pb, pw },
+        _ => Tile::Columns { nv, cols: if lanes == 16 { 16 } else { 12 } / nv },
+    }
 }
 
 /// The conv weights packed for one instruction set, and how to run them.
@@ -78,27 +96,32 @@ pub(crate) struct FmaConv {
 
 impl FmaConv {
     /// The packed kernel for OIHW `weights`, where this CPU and `shape` allow it: 3 × 3
-    /// kernels and pool widths 1, 2 and 4.
+    /// kernels, any pool.
     pub(crate) fn new(shape: &ConvPoolShape, weights: &[f32], bias: &[f32]) -> Option<Self> {
         let lanes = lanes()?;
         if shape.kernel != (3, 3) {
             return None;
         }
-        let tile = tile_for(lanes, bias.len(), shape.pool.1)?;
+        let tile = tile_for(lanes, shape.input_channels, bias.len(), shape.pool.1);
         Some(Self::with_tile(lanes, tile, shape, weights, bias))
     }
 
     /// What runs, for profiles: the instruction set and the tile.
     pub(crate) fn describe(&self) -> String {
         let set = if self.lanes == 16 { "AVX-512" } else { "AVX2 + FMA" };
-        let Tile { nv, pb, pw } = self.tile;
-        format!("{set} kernel, tiles of {} channels × {pb} pool blocks of {pw}", nv * self.lanes)
+        let channels = self.tile.nv() * self.lanes;
+        match self.tile {
+            Tile::Blocks { pb, pw, .. } => {
+                format!("{set} kernel, tiles of {channels} channels × {pb} pool blocks of {pw}")
+            }
+            Tile::Columns { cols, .. } => format!("{set} kernel, tiles of {channels} channels × {cols} columns"),
+        }
     }
 
     /// Packed for `lanes` f32 per vector and a given tile (the weights must fit `shape`).
     fn with_tile(lanes: usize, tile: Tile, shape: &ConvPoolShape, weights: &[f32], bias: &[f32]) -> Self {
         let per_channel = shape.input_channels * 9;
-        let width = tile.nv * lanes;
+        let width = tile.nv() * lanes;
         let blocks = bias.len().div_ceil(width);
         let packed = crate::conv_pool::pack_channel_blocks(weights, per_channel, width);
         let mut padded_bias = bias.to_vec();
@@ -138,11 +161,34 @@ struct Job<'a> {
 }
 
 /// The zero-padded input planes a tile reads.
-struct Planes<'a> {
-    padded: &'a [f32],
+struct Planes {
+    padded: Vec<f32>,
     plane: usize,
     width: usize,
     cin: usize,
+    /// Each tap's offset from a tile's origin, in the packed weights' order (Cin, dy, dx).
+    steps: Vec<usize>,
+}
+
+impl Planes {
+    /// The input zero-padded to planes `width` wide, as tall as `conv_rows` conv rows need.
+    fn new(shape: &ConvPoolShape, input: &[f32], width: usize, conv_rows: usize) -> Self {
+        let (cin, (h, w)) = (shape.input_channels, shape.input);
+        let [top, left, ..] = shape.padding;
+        let width = width.max(w + left);
+        let height = conv_rows + 2;
+        let plane = height * width;
+        let mut padded = vec![0f32; cin * plane];
+        for (src, dst) in input.chunks_exact(h * w).zip(padded.chunks_exact_mut(plane)) {
+            for (y, row) in src.chunks_exact(w).enumerate().take(height.saturating_sub(top)) {
+                dst[(top + y) * width + left..][..w].copy_from_slice(row);
+            }
+        }
+        let steps = (0..cin)
+            .flat_map(|ci| (0..3).flat_map(move |dy| (0..3).map(move |dx| ci * plane + dy * width + dx)))
+            .collect();
+        Planes { padded, plane, width, cin, steps }
+    }
 }
 
 impl WithSimd for Job<'_> {
@@ -150,20 +196,23 @@ impl WithSimd for Job<'_> {
 
     #[inline(always)]
     fn with_simd<S: Simd>(self, simd: S) {
-        let Tile { nv, pb, pw } = self.conv.tile;
-        match (nv, pb, pw) {
-            (2, 1, 4) => self.go::<S, 2, 1, 4>(simd),
-            (2, 2, 2) => self.go::<S, 2, 2, 2>(simd),
-            (2, 4, 1) => self.go::<S, 2, 4, 1>(simd),
-            (1, 2, 4) => self.go::<S, 1, 2, 4>(simd),
-            (1, 4, 2) => self.go::<S, 1, 4, 2>(simd),
-            (1, 8, 1) => self.go::<S, 1, 8, 1>(simd),
-            (2, 2, 4) => self.go::<S, 2, 2, 4>(simd),
-            (2, 4, 2) => self.go::<S, 2, 4, 2>(simd),
-            (2, 8, 1) => self.go::<S, 2, 8, 1>(simd),
-            (1, 4, 4) => self.go::<S, 1, 4, 4>(simd),
-            (1, 8, 2) => self.go::<S, 1, 8, 2>(simd),
-            (1, 16, 1) => self.go::<S, 1, 16, 1>(simd),
+        match self.conv.tile {
+            Tile::Blocks { nv: 2, pb: 1, pw: 4 } => self.blocks::<S, 2, 1, 4>(simd),
+            Tile::Blocks { nv: 2, pb: 2, pw: 2 } => self.blocks::<S, 2, 2, 2>(simd),
+            Tile::Blocks { nv: 2, pb: 4, pw: 1 } => self.blocks::<S, 2, 4, 1>(simd),
+            Tile::Blocks { nv: 1, pb: 2, pw: 4 } => self.blocks::<S, 1, 2, 4>(simd),
+            Tile::Blocks { nv: 1, pb: 4, pw: 2 } => self.blocks::<S, 1, 4, 2>(simd),
+            Tile::Blocks { nv: 1, pb: 8, pw: 1 } => self.blocks::<S, 1, 8, 1>(simd),
+            Tile::Blocks { nv: 2, pb: 2, pw: 4 } => self.blocks::<S, 2, 2, 4>(simd),
+            Tile::Blocks { nv: 2, pb: 4, pw: 2 } => self.blocks::<S, 2, 4, 2>(simd),
+            Tile::Blocks { nv: 2, pb: 8, pw: 1 } => self.blocks::<S, 2, 8, 1>(simd),
+            Tile::Blocks { nv: 1, pb: 4, pw: 4 } => self.blocks::<S, 1, 4, 4>(simd),
+            Tile::Blocks { nv: 1, pb: 8, pw: 2 } => self.blocks::<S, 1, 8, 2>(simd),
+            Tile::Blocks { nv: 1, pb: 16, pw: 1 } => self.blocks::<S, 1, 16, 1>(simd),
+            Tile::Columns { nv: 2, cols: 6 } => self.columns::<S, 2, 6>(simd),
+            Tile::Columns { nv: 1, cols: 12 } => self.columns::<S, 1, 12>(simd),
+            Tile::Columns { nv: 2, cols: 8 } => self.columns::<S, 2, 8>(simd),
+            Tile::Columns { nv: 1, cols: 16 } => self.columns::<S, 1, 16>(simd),
             // tile_for returns only the shapes above.
             _ => debug_assert!(false, "a tile shape without a kernel"),
         }
@@ -171,46 +220,32 @@ impl WithSimd for Job<'_> {
 }
 
 impl Job<'_> {
+    /// [`Tile::Blocks`]: a tile's pool blocks over all their rows, folded in registers.
     #[inline(always)]
-    fn go<S: Simd, const NV: usize, const PB: usize, const PW: usize>(self, simd: S) {
+    fn blocks<S: Simd, const NV: usize, const PB: usize, const PW: usize>(mut self, simd: S) {
         let s = self.shape;
-        let lanes = S::F32_LANES;
-        let (cin, (h, w)) = (s.input_channels, s.input);
         let ph = s.pool.0;
         let Some((oh, ow)) = s.output() else { return };
-        let [top, left, ..] = s.padding;
-        // The padded copy is wide enough for every tile's reads (extra columns are zeros, their
-        // results never stored), and only as tall as the pooled rows need.
+        // Wide enough for every tile's reads (extra columns are zeros, their results never stored).
         let tiles = ow.div_ceil(PB);
-        let width = (tiles * PB * PW + 2).max(w + left);
-        let height = oh * ph + 2;
-        let plane = height * width;
-        let mut padded = vec![0f32; cin * plane];
-        for (src, dst) in self.input.chunks_exact(h * w).zip(padded.chunks_exact_mut(plane)) {
-            for (y, row) in src.chunks_exact(w).enumerate().take(height.saturating_sub(top)) {
-                dst[(top + y) * width + left..][..w].copy_from_slice(row);
-            }
-        }
-        let planes = Planes { padded: &padded, plane, width, cin };
-        let block_width = NV * lanes;
+        let planes = Planes::new(s, self.input, tiles * PB * PW + 2, oh * ph);
+        let block_width = NV * S::F32_LANES;
         let (weights, _) = S::as_simd_f32s(&self.conv.packed);
         let (biases, _) = S::as_simd_f32s(&self.conv.bias);
         let floor = simd.splat_f32s(self.floor);
         // One pooled row of a block, channel-minor (as the vectors hold them), then written to
-        // the block's channel planes: a row (a few KiB) stays in L1 for the transposing copy,
-        // where a whole block's output went through L2 once per channel.
-        let cells = tiles * PB;
-        let mut stage = vec![0f32; cells * block_width];
-        for (block, (weights, bias)) in weights.chunks_exact(cin * 9 * NV).zip(biases.chunks_exact(NV)).enumerate() {
+        // the block's channel planes: a row (a few KiB) stays in L1 for the transposing copy.
+        let mut stage = vec![0f32; tiles * PB * block_width];
+        for (block, (weights, bias)) in
+            weights.chunks_exact(planes.cin * 9 * NV).zip(biases.chunks_exact(NV)).enumerate()
+        {
             let bias: [S::f32s; NV] = core::array::from_fn(|v| bias[v]);
-            let first = block * block_width;
-            let channels = first..(first + block_width).min(self.channels);
             for i in 0..oh {
                 {
                     let (staged, _) = S::as_mut_simd_f32s(&mut stage);
                     let mut staged = staged.chunks_exact_mut(NV);
                     for t in 0..tiles {
-                        let origin = i * ph * width + t * PB * PW;
+                        let origin = i * ph * planes.width + t * PB * PW;
                         let best = pooled_tile::<S, NV, PB, PW>(simd, &planes, origin, ph, weights, bias, floor);
                         for column in 0..PB {
                             let Some(cell) = staged.next() else { return };
@@ -220,12 +255,71 @@ impl Job<'_> {
                         }
                     }
                 }
-                for (lane, c) in channels.clone().enumerate() {
-                    let row = &mut self.out[(c * oh + i) * ow..][..ow];
-                    for (x, cell) in row.iter_mut().zip(stage.chunks_exact(block_width)) {
-                        *x = cell[lane];
+                self.write_row(block * block_width, block_width, i, (oh, ow), &stage);
+            }
+        }
+    }
+
+    /// [`Tile::Columns`]: each conv row of a tile, its maxima staged, then pooled across.
+    #[inline(always)]
+    fn columns<S: Simd, const NV: usize, const COLS: usize>(mut self, simd: S) {
+        let s = self.shape;
+        let (ph, pw) = s.pool;
+        let Some((oh, ow)) = s.output() else { return };
+        // Only the conv columns a pool block covers are computed, in tiles of COLS.
+        let tiles = (ow * pw).div_ceil(COLS);
+        let planes = Planes::new(s, self.input, tiles * COLS + 2, oh * ph);
+        let block_width = NV * S::F32_LANES;
+        let (weights, _) = S::as_simd_f32s(&self.conv.packed);
+        let (biases, _) = S::as_simd_f32s(&self.conv.bias);
+        let floor = simd.splat_f32s(self.floor);
+        // One pooled row of a channel block, channel-minor: first each conv column's maximum
+        // over the block's rows (a few KiB, in L1), then the maximum over each block's columns
+        // in place, then the transposing copy into the channel planes.
+        let mut stage = vec![0f32; tiles * COLS * block_width];
+        for (block, (weights, bias)) in
+            weights.chunks_exact(planes.cin * 9 * NV).zip(biases.chunks_exact(NV)).enumerate()
+        {
+            let bias: [S::f32s; NV] = core::array::from_fn(|v| bias[v]);
+            for i in 0..oh {
+                let (staged, _) = S::as_mut_simd_f32s(&mut stage);
+                // A tile's rows one after the other: the second reads two of the first's three
+                // input rows, still in L1.
+                for (t, tile) in staged.chunks_exact_mut(COLS * NV).enumerate() {
+                    for r in 0..ph {
+                        let origin = (i * ph + r) * planes.width + t * COLS;
+                        let acc = conv_tile::<S, NV, COLS>(simd, &planes, origin, weights, bias);
+                        for (u, cell) in tile.chunks_exact_mut(NV).enumerate() {
+                            for (cell, acc) in cell.iter_mut().zip(&acc) {
+                                let best = if r == 0 { floor } else { *cell };
+                                *cell = max_keep(simd, acc[u], best);
+                            }
+                        }
                     }
                 }
+                for x in 0..ow {
+                    for v in 0..NV {
+                        let mut best = staged[x * pw * NV + v];
+                        for u in 1..pw {
+                            best = max_keep(simd, staged[(x * pw + u) * NV + v], best);
+                        }
+                        // Cell x is at or before every cell still to read (x ≤ x·pw).
+                        staged[x * NV + v] = best;
+                    }
+                }
+                self.write_row(block * block_width, block_width, i, (oh, ow), &stage);
+            }
+        }
+    }
+
+    /// Pooled row `i` of the channels from `first` (`stage`: `ow` cells of `block_width`
+    /// channels) into the output's channel planes.
+    #[inline(always)]
+    fn write_row(&mut self, first: usize, block_width: usize, i: usize, (oh, ow): (usize, usize), stage: &[f32]) {
+        for (lane, c) in (first..(first + block_width).min(self.channels)).enumerate() {
+            let row = &mut self.out[(c * oh + i) * ow..][..ow];
+            for (x, cell) in row.iter_mut().zip(stage.chunks_exact(block_width)) {
+                *x = cell[lane];
             }
         }
     }
@@ -237,13 +331,13 @@ fn max_keep<S: Simd>(simd: S, a: S::f32s, best: S::f32s) -> S::f32s {
     simd.select_f32s(simd.greater_than_f32s(a, best), a, best)
 }
 
-/// One tile of pooled output: for `NV·lanes` channels and `PB` pool blocks of `PW` columns
-/// starting at `origin` (conv row and column in the padded planes), max(floor, conv + bias)
-/// over the block's `ph` rows, the rows' accumulators folded in registers.
+/// One [`Tile::Blocks`] tile of pooled output: for `NV·lanes` channels and `PB` pool blocks of
+/// `PW` columns starting at `origin` (conv row and column in the padded planes),
+/// max(floor, conv + bias) over the block's `ph` rows, the rows' accumulators folded in registers.
 #[inline(always)]
 fn pooled_tile<S: Simd, const NV: usize, const PB: usize, const PW: usize>(
     simd: S,
-    planes: &Planes<'_>,
+    planes: &Planes,
     origin: usize,
     ph: usize,
     weights: &[S::f32s],
@@ -283,6 +377,35 @@ fn pooled_tile<S: Simd, const NV: usize, const PB: usize, const PW: usize>(
     best
 }
 
+/// One [`Tile::Columns`] tile: bias + conv for `NV·lanes` channels at `COLS` columns of one
+/// conv row, starting at `origin` (conv row and column in the padded planes).
+///
+/// The taps run as one flat loop over `steps`, the loop of a GEMM kernel. Unrolled over the
+/// three columns of a kernel row instead, the compiler keeps the broadcast inputs that
+/// neighbouring taps share in registers, and beside more than 8 accumulators they spill.
+#[inline(always)]
+fn conv_tile<S: Simd, const NV: usize, const COLS: usize>(
+    simd: S,
+    planes: &Planes,
+    origin: usize,
+    weights: &[S::f32s],
+    bias: [S::f32s; NV],
+) -> [[S::f32s; COLS]; NV] {
+    let mut acc: [[S::f32s; COLS]; NV] = core::array::from_fn(|v| [bias[v]; COLS]);
+    let Some(window) = planes.padded.get(origin..) else { return acc };
+    for (&step, tap) in planes.steps.iter().zip(weights.chunks_exact(NV)) {
+        let Some(row) = window.get(step..step + COLS) else { return acc };
+        let w: [S::f32s; NV] = core::array::from_fn(|v| tap[v]);
+        for (u, &x) in row.iter().enumerate() {
+            let x = simd.splat_f32s(x);
+            for v in 0..NV {
+                acc[v][u] = simd.mul_add_e_f32s(w[v], x, acc[v][u]);
+            }
+        }
+    }
+    acc
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -293,47 +416,68 @@ mod tests {
         // Every tile of both instruction sets, run here with this CPU's vectors: a 512-bit tile
         // is the same code at 16 lanes, so its shapes (16 accumulators) are checked on AVX2 too.
         let Some(lanes) = lanes() else { return };
-        let tiles = [(2, 1, 4), (2, 2, 2), (2, 4, 1), (1, 2, 4), (1, 4, 2), (1, 8, 1)].into_iter().chain([
-            (2, 2, 4),
-            (2, 4, 2),
-            (2, 8, 1),
-            (1, 4, 4),
-            (1, 8, 2),
-            (1, 16, 1),
-        ]);
+        let blocks = [(2, 1, 4), (2, 2, 2), (2, 4, 1), (1, 2, 4), (1, 4, 2), (1, 8, 1)]
+            .into_iter()
+            .chain([(2, 2, 4), (2, 4, 2), (2, 8, 1), (1, 4, 4), (1, 8, 2), (1, 16, 1)])
+            .map(|(nv, pb, pw)| Tile::Blocks { nv, pb, pw });
+        let columns = [(2, 6), (1, 12), (2, 8), (1, 16)].into_iter().map(|(nv, cols)| Tile::Columns { nv, cols });
         let value = |i: usize, seed: usize| ((((i + seed) * 7919) % 211) as f32 - 105.0) / 50.0;
         let mut checked = 0;
-        for (k, (nv, pb, pw)) in tiles.enumerate() {
-            for (cin, input, padding, ph, channels) in
-                [(3, (7, 29), [1, 1, 1, 1], 2, 5), (2, (6, 61), [0, 1, 1, 0], 3, 2 * lanes + 3)]
-            {
-                let shape = ConvPoolShape { input_channels: cin, input, kernel: (3, 3), padding, pool: (ph, pw) };
+        for (k, tile) in blocks.chain(columns).enumerate() {
+            // Pools whose blocks straddle column tiles (4 and 3 against 6, 8, 12 and 16
+            // columns), pooled widths that leave a part tile, channels that leave a part vector.
+            for (cin, input, padding, pool, channels) in [
+                (3, (7, 29), [1, 1, 1, 1], (2, 4), 5),
+                (2, (6, 61), [0, 1, 1, 0], (3, 1), 2 * lanes + 3),
+                (4, (9, 40), [1, 1, 1, 1], (2, 3), lanes + 1),
+                (1, (5, 17), [1, 0, 0, 1], (1, 2), 2 * lanes),
+            ] {
+                let pool = match tile {
+                    Tile::Blocks { pw, .. } => (pool.0, pw),
+                    Tile::Columns { .. } => pool,
+                };
+                let shape = ConvPoolShape { input_channels: cin, input, kernel: (3, 3), padding, pool };
                 let weights: Vec<f32> = (0..channels * cin * 9).map(|i| value(i, k)).collect();
                 let bias: Vec<f32> = (0..channels).map(|i| value(i, 50 + k)).collect();
                 let x: Vec<f32> = (0..cin * input.0 * input.1).map(|i| value(i, 99 + k)).collect();
                 let want = ConvReluPool::new(shape, &weights, &bias, 0.0).unwrap().portable().run(&x).unwrap();
-                let conv = FmaConv::with_tile(lanes, Tile { nv, pb, pw }, &shape, &weights, &bias);
+                let conv = FmaConv::with_tile(lanes, tile, &shape, &weights, &bias);
                 let mut got = vec![f32::NAN; want.len()];
                 assert!(conv.run(&shape, channels, 0.0, &x, &mut got));
                 let worst = got.iter().zip(&want).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
-                assert!(worst < 1e-5, "tile {nv}×{pb}×{pw}, {shape:?}: max |Δ| = {worst}");
+                assert!(worst < 1e-5, "{tile:?}, {shape:?}: max |Δ| = {worst}");
                 checked += want.iter().filter(|v| **v > 0.0).count();
             }
         }
-        assert!(checked > 1000, "{checked} positive outputs compared");
+        assert!(checked > 2000, "{checked} positive outputs compared");
     }
 
     #[test]
-    fn every_supported_pool_width_has_a_tile_that_fits_the_registers() {
+    fn the_tiles_hide_the_fma_latency_inside_the_register_file() {
         for lanes in [8, 16] {
+            let registers = if lanes == 8 { 16 } else { 32 };
             for channels in [1, 8, 9, 16, 17, 64] {
-                for pw in [1, 2, 4] {
-                    let t = tile_for(lanes, channels, pw).unwrap();
-                    assert_eq!(t.pw, pw);
-                    assert_eq!(t.nv, if channels > lanes { 2 } else { 1 });
-                    assert_eq!(t.nv * t.pb * t.pw, lanes, "{t:?}: half the register file");
+                let nv = if channels > lanes { 2 } else { 1 };
+                for pw in 1..=5 {
+                    for cin in [1, FEW_INPUTS, FEW_INPUTS + 1, 64] {
+                        match tile_for(lanes, cin, channels, pw) {
+                            Tile::Blocks { nv: n, pb, pw: p } => {
+                                assert!(cin <= FEW_INPUTS && [1, 2, 4].contains(&pw));
+                                assert_eq!((n, p), (nv, pw));
+                                // Accumulators and block maxima: half the register file.
+                                assert_eq!(nv * pb * pw, lanes);
+                            }
+                            Tile::Columns { nv: n, cols } => {
+                                assert!(cin > FEW_INPUTS || ![1, 2, 4].contains(&pw));
+                                assert_eq!(n, nv);
+                                // 10 hide Zen 2's 5-cycle latency on its two FMA units; the
+                                // weights and one broadcast still fit beside them.
+                                assert!(nv * cols >= 10, "{nv}×{cols}");
+                                assert!(nv * cols + nv < registers, "{nv}×{cols}");
+                            }
+                        }
+                    }
                 }
-                assert_eq!(tile_for(lanes, channels, 3), None);
             }
         }
     }

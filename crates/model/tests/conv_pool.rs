@@ -84,6 +84,12 @@ fn the_fused_kernel_matches_a_naive_convolution_for_odd_sizes_paddings_and_pools
         (1, (9, 50), (3, 3), [1, 1, 1, 1], (2, 4), 33),
         (6, (4, 12), (3, 3), [1, 1, 1, 1], (2, 2), 40),
         (2, (3, 70), (3, 3), [0, 0, 0, 0], (1, 1), 5),
+        // More than 8 input channels: the FMA kernel's column tiles (6 or 12 conv columns, so
+        // pool blocks of 3, 4 and 5 straddle tiles), with any pool width.
+        (12, (6, 37), (3, 3), [1, 1, 1, 1], (2, 4), 17),
+        (9, (5, 50), (3, 3), [1, 1, 1, 1], (2, 3), 16),
+        (10, (4, 29), (3, 3), [0, 1, 1, 0], (1, 5), 9),
+        (16, (4, 26), (3, 3), [1, 1, 1, 1], (3, 8), 20),
     ];
     let mut negatives_seen = false;
     let mut fma_cases = 0;
@@ -94,7 +100,7 @@ fn the_fused_kernel_matches_a_naive_convolution_for_odd_sizes_paddings_and_pools
         let bias = values(channels, 200 + k);
         for floor in [0.0, f32::NEG_INFINITY, 0.5] {
             let op = ConvReluPool::new(shape, &weights, &bias, floor).unwrap();
-            let fma_expected = fma_cpu() && kernel == (3, 3) && [1, 2, 4].contains(&pool.1);
+            let fma_expected = fma_cpu() && kernel == (3, 3);
             assert_eq!(op.uses_fma_kernel(), fma_expected, "case {k}");
             fma_cases += usize::from(fma_expected);
             let want = naive(&x, &shape, &weights, &bias, floor);
@@ -103,7 +109,9 @@ fn the_fused_kernel_matches_a_naive_convolution_for_odd_sizes_paddings_and_pools
             for got in [op.run(&x).unwrap(), op.clone().portable().run(&x).unwrap()] {
                 assert_eq!(got.len(), 2 * channels * oh * ow, "case {k}");
                 let worst = got.iter().zip(&want).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
-                assert!(worst < 1e-5, "case {k} {shape:?} floor {floor}: max |Δ| = {worst}");
+                // f32 rounding grows with the terms summed (the reference sums in f64).
+                let tolerance = 1e-5 * (input_channels * kernel.0 * kernel.1).max(9) as f32 / 9.0;
+                assert!(worst < tolerance, "case {k} {shape:?} floor {floor}: max |Δ| = {worst}");
             }
             let got = op.run(&x).unwrap();
             if floor == f32::NEG_INFINITY {
@@ -114,7 +122,9 @@ fn the_fused_kernel_matches_a_naive_convolution_for_odd_sizes_paddings_and_pools
         }
     }
     assert!(negatives_seen, "without a floor, negative values stay");
-    assert!(!fma_cpu() || fma_cases == 3 * 10, "{fma_cases} cases on the FMA kernel");
+    // Every 3 × 3 case, whatever its pool, at each of the three floors.
+    let three_by_three = cases.iter().filter(|c| c.2 == (3, 3)).count();
+    assert!(!fma_cpu() || fma_cases == 3 * three_by_three, "{fma_cases} cases on the FMA kernel");
 }
 
 /// Whether this CPU has the instruction sets of the native FMA kernel: x86-64-v3 (AVX2, FMA and
@@ -142,14 +152,18 @@ fn fma_cpu() -> bool {
 fn a_nan_in_the_input_never_wins_a_pool_block() {
     // One NaN input poisons the conv outputs that read it; the pool keeps the block's other
     // values (or the floor), on both kernels, like tract's ReLU + max-pool on finite inputs.
-    let shape = ConvPoolShape { input_channels: 2, input: (4, 16), kernel: (3, 3), padding: [1; 4], pool: (2, 4) };
-    let weights = values(20 * 2 * 9, 3);
-    let bias = values(20, 4);
-    let mut x = values(2 * 4 * 16, 5);
-    x[16 + 5] = f32::NAN;
-    let op = ConvReluPool::new(shape, &weights, &bias, 0.0).unwrap();
-    for got in [op.run(&x).unwrap(), op.clone().portable().run(&x).unwrap()] {
-        assert!(got.iter().all(|v| v.is_finite() && *v >= 0.0), "{got:?}");
+    // Two input channels and twelve: both tile kinds of the FMA kernel.
+    for cin in [2, 12] {
+        let shape =
+            ConvPoolShape { input_channels: cin, input: (4, 16), kernel: (3, 3), padding: [1; 4], pool: (2, 4) };
+        let weights = values(20 * cin * 9, 3);
+        let bias = values(20, 4);
+        let mut x = values(cin * 4 * 16, 5);
+        x[16 + 5] = f32::NAN;
+        let op = ConvReluPool::new(shape, &weights, &bias, 0.0).unwrap();
+        for got in [op.run(&x).unwrap(), op.clone().portable().run(&x).unwrap()] {
+            assert!(got.iter().all(|v| v.is_finite() && *v >= 0.0), "{cin} inputs: {got:?}");
+        }
     }
 }
 
