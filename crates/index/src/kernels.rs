@@ -342,27 +342,48 @@ pub fn compact_scan(
     // for it, with the 256-bit integer dot product.
     #[cfg(target_arch = "x86_64")]
     if let Some(simd) = pulp::x86::V3::try_new() {
-        // The dot product is inlined into the scan too (as everything in it must be), so that
-        // the intrinsics compile for AVX2 rather than as calls.
-        return simd.vectorize(
-            #[inline(always)]
-            || {
-                scan_codes(
-                    codes,
-                    energy,
-                    max_energy,
-                    queries,
-                    allowed,
-                    tops,
-                    #[inline(always)]
-                    |q: &CompactQuery, c: &[u8]| q.int_dot_avx2(simd, c),
-                    #[inline(always)]
-                    |q: &CompactQuery, a: &[u8], b: &[u8]| q.int_dot2_avx2(simd, a, b),
-                )
-            },
-        );
+        return simd.vectorize(Avx2Scan { simd, codes, energy, max_energy, queries, allowed, tops });
     }
     scan_codes(codes, energy, max_energy, queries, allowed, tops, CompactQuery::int_dot, CompactQuery::int_dot2);
+}
+
+/// [`compact_scan`] compiled for AVX2, run by pulp's target-feature function. A struct, not a
+/// closure: pulp calls a closure through its `FnOnce::call_once` shim, which the compiler may
+/// leave out of line and so compile without AVX2 — then every intrinsic in the scan is a call
+/// (100k entries, 2048-d: 32 ms per query instead of 2).
+#[cfg(target_arch = "x86_64")]
+struct Avx2Scan<'a> {
+    simd: pulp::x86::V3,
+    codes: &'a [u8],
+    energy: &'a [f32],
+    max_energy: f32,
+    queries: &'a [CompactQuery],
+    allowed: Option<&'a [usize]>,
+    tops: &'a mut [TopK],
+}
+
+#[cfg(target_arch = "x86_64")]
+impl pulp::NullaryFnOnce for Avx2Scan<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn call(self) {
+        let simd = self.simd;
+        // The dot products are inlined into the scan too (as everything in it must be), so that
+        // the intrinsics compile for AVX2 rather than as calls.
+        scan_codes(
+            self.codes,
+            self.energy,
+            self.max_energy,
+            self.queries,
+            self.allowed,
+            self.tops,
+            #[inline(always)]
+            |q: &CompactQuery, c: &[u8]| q.int_dot_avx2(simd, c),
+            #[inline(always)]
+            |q: &CompactQuery, a: &[u8], b: &[u8]| q.int_dot2_avx2(simd, a, b),
+        );
+    }
 }
 
 /// Entry `i` (`codes`, `energy`) offered to every query's shortlist.
