@@ -166,8 +166,6 @@ struct Planes {
     plane: usize,
     width: usize,
     cin: usize,
-    /// Each tap's offset from a tile's origin, in the packed weights' order (Cin, dy, dx).
-    steps: Vec<usize>,
 }
 
 impl Planes {
@@ -184,10 +182,15 @@ impl Planes {
                 dst[(top + y) * width + left..][..w].copy_from_slice(row);
             }
         }
-        let steps = (0..cin)
+        Planes { padded, plane, width, cin }
+    }
+
+    /// Each tap's offset from a tile's origin, in the packed weights' order (Cin, dy, dx).
+    fn steps(&self) -> Vec<usize> {
+        let (plane, width) = (self.plane, self.width);
+        (0..self.cin)
             .flat_map(|ci| (0..3).flat_map(move |dy| (0..3).map(move |dx| ci * plane + dy * width + dx)))
-            .collect();
-        Planes { padded, plane, width, cin, steps }
+            .collect()
     }
 }
 
@@ -220,75 +223,84 @@ impl WithSimd for Job<'_> {
 }
 
 impl Job<'_> {
+    /// For each channel block of `NV` vectors and each pooled row `i`: `fill(weights, bias, i,
+    /// stage)` puts the row into `stage` (`cells` cells of `NV` vectors, channel-minor as the
+    /// vectors hold them), which is then written to the block's channel planes. A row (a few
+    /// KiB) stays in L1 for the transposing copy.
+    #[inline(always)]
+    fn each_pooled_row<S: Simd, const NV: usize>(
+        mut self,
+        cells: usize,
+        mut fill: impl FnMut(&[S::f32s], [S::f32s; NV], usize, &mut [S::f32s]),
+    ) {
+        let Some((oh, ow)) = self.shape.output() else { return };
+        let conv = self.conv;
+        let block_width = NV * S::F32_LANES;
+        let (weights, _) = S::as_simd_f32s(&conv.packed);
+        let (biases, _) = S::as_simd_f32s(&conv.bias);
+        let per_block = self.shape.input_channels * 9 * NV;
+        let mut stage = vec![0f32; cells * block_width];
+        for (block, (weights, bias)) in weights.chunks_exact(per_block).zip(biases.chunks_exact(NV)).enumerate() {
+            let bias: [S::f32s; NV] = core::array::from_fn(|v| bias[v]);
+            for i in 0..oh {
+                fill(weights, bias, i, S::as_mut_simd_f32s(&mut stage).0);
+                self.write_row(block * block_width, block_width, i, (oh, ow), &stage);
+            }
+        }
+    }
+
     /// [`Tile::Blocks`]: a tile's pool blocks over all their rows, folded in registers.
     #[inline(always)]
-    fn blocks<S: Simd, const NV: usize, const PB: usize, const PW: usize>(mut self, simd: S) {
+    fn blocks<S: Simd, const NV: usize, const PB: usize, const PW: usize>(self, simd: S) {
         let s = self.shape;
         let ph = s.pool.0;
         let Some((oh, ow)) = s.output() else { return };
         // Wide enough for every tile's reads (extra columns are zeros, their results never stored).
         let tiles = ow.div_ceil(PB);
         let planes = Planes::new(s, self.input, tiles * PB * PW + 2, oh * ph);
-        let block_width = NV * S::F32_LANES;
-        let (weights, _) = S::as_simd_f32s(&self.conv.packed);
-        let (biases, _) = S::as_simd_f32s(&self.conv.bias);
         let floor = simd.splat_f32s(self.floor);
-        // One pooled row of a block, channel-minor (as the vectors hold them), then written to
-        // the block's channel planes: a row (a few KiB) stays in L1 for the transposing copy.
-        let mut stage = vec![0f32; tiles * PB * block_width];
-        for (block, (weights, bias)) in
-            weights.chunks_exact(planes.cin * 9 * NV).zip(biases.chunks_exact(NV)).enumerate()
-        {
-            let bias: [S::f32s; NV] = core::array::from_fn(|v| bias[v]);
-            for i in 0..oh {
-                {
-                    let (staged, _) = S::as_mut_simd_f32s(&mut stage);
-                    let mut staged = staged.chunks_exact_mut(NV);
-                    for t in 0..tiles {
-                        let origin = i * ph * planes.width + t * PB * PW;
-                        let best = pooled_tile::<S, NV, PB, PW>(simd, &planes, origin, ph, weights, bias, floor);
-                        for column in 0..PB {
-                            let Some(cell) = staged.next() else { return };
-                            for (cell, best) in cell.iter_mut().zip(&best) {
-                                *cell = best[column];
-                            }
+        self.each_pooled_row::<S, NV>(
+            tiles * PB,
+            #[inline(always)]
+            |weights, bias, i, staged| {
+                let mut cells = staged.chunks_exact_mut(NV);
+                for t in 0..tiles {
+                    let origin = i * ph * planes.width + t * PB * PW;
+                    let best = pooled_tile::<S, NV, PB, PW>(simd, &planes, origin, ph, weights, bias, floor);
+                    for column in 0..PB {
+                        let Some(cell) = cells.next() else { return };
+                        for (cell, best) in cell.iter_mut().zip(&best) {
+                            *cell = best[column];
                         }
                     }
                 }
-                self.write_row(block * block_width, block_width, i, (oh, ow), &stage);
-            }
-        }
+            },
+        );
     }
 
     /// [`Tile::Columns`]: each conv row of a tile, its maxima staged, then pooled across.
     #[inline(always)]
-    fn columns<S: Simd, const NV: usize, const COLS: usize>(mut self, simd: S) {
+    fn columns<S: Simd, const NV: usize, const COLS: usize>(self, simd: S) {
         let s = self.shape;
         let (ph, pw) = s.pool;
         let Some((oh, ow)) = s.output() else { return };
         // Only the conv columns a pool block covers are computed, in tiles of COLS.
         let tiles = (ow * pw).div_ceil(COLS);
         let planes = Planes::new(s, self.input, tiles * COLS + 2, oh * ph);
-        let block_width = NV * S::F32_LANES;
-        let (weights, _) = S::as_simd_f32s(&self.conv.packed);
-        let (biases, _) = S::as_simd_f32s(&self.conv.bias);
+        let steps = planes.steps();
         let floor = simd.splat_f32s(self.floor);
-        // One pooled row of a channel block, channel-minor: first each conv column's maximum
-        // over the block's rows (a few KiB, in L1), then the maximum over each block's columns
-        // in place, then the transposing copy into the channel planes.
-        let mut stage = vec![0f32; tiles * COLS * block_width];
-        for (block, (weights, bias)) in
-            weights.chunks_exact(planes.cin * 9 * NV).zip(biases.chunks_exact(NV)).enumerate()
-        {
-            let bias: [S::f32s; NV] = core::array::from_fn(|v| bias[v]);
-            for i in 0..oh {
-                let (staged, _) = S::as_mut_simd_f32s(&mut stage);
+        // First each conv column's maximum over the block's rows, then the maximum over each
+        // pool block's columns in place.
+        self.each_pooled_row::<S, NV>(
+            tiles * COLS,
+            #[inline(always)]
+            |weights, bias, i, staged| {
                 // A tile's rows one after the other: the second reads two of the first's three
                 // input rows, still in L1.
                 for (t, tile) in staged.chunks_exact_mut(COLS * NV).enumerate() {
                     for r in 0..ph {
                         let origin = (i * ph + r) * planes.width + t * COLS;
-                        let acc = conv_tile::<S, NV, COLS>(simd, &planes, origin, weights, bias);
+                        let acc = conv_tile::<S, NV, COLS>(simd, &planes.padded, &steps, origin, weights, bias);
                         for (u, cell) in tile.chunks_exact_mut(NV).enumerate() {
                             for (cell, acc) in cell.iter_mut().zip(&acc) {
                                 let best = if r == 0 { floor } else { *cell };
@@ -307,9 +319,8 @@ impl Job<'_> {
                         staged[x * NV + v] = best;
                     }
                 }
-                self.write_row(block * block_width, block_width, i, (oh, ow), &stage);
-            }
-        }
+            },
+        );
     }
 
     /// Pooled row `i` of the channels from `first` (`stage`: `ow` cells of `block_width`
@@ -380,20 +391,22 @@ fn pooled_tile<S: Simd, const NV: usize, const PB: usize, const PW: usize>(
 /// One [`Tile::Columns`] tile: bias + conv for `NV·lanes` channels at `COLS` columns of one
 /// conv row, starting at `origin` (conv row and column in the padded planes).
 ///
-/// The taps run as one flat loop over `steps`, the loop of a GEMM kernel. Unrolled over the
-/// three columns of a kernel row instead, the compiler keeps the broadcast inputs that
-/// neighbouring taps share in registers, and beside more than 8 accumulators they spill.
+/// The taps run as one flat loop over `steps` (each tap's offset), the loop of a GEMM kernel.
+/// Unrolled over the three columns of a kernel row instead, the compiler keeps the broadcast
+/// inputs that neighbouring taps share in registers, and beside more than 8 accumulators they
+/// spill.
 #[inline(always)]
 fn conv_tile<S: Simd, const NV: usize, const COLS: usize>(
     simd: S,
-    planes: &Planes,
+    padded: &[f32],
+    steps: &[usize],
     origin: usize,
     weights: &[S::f32s],
     bias: [S::f32s; NV],
 ) -> [[S::f32s; COLS]; NV] {
     let mut acc: [[S::f32s; COLS]; NV] = core::array::from_fn(|v| [bias[v]; COLS]);
-    let Some(window) = planes.padded.get(origin..) else { return acc };
-    for (&step, tap) in planes.steps.iter().zip(weights.chunks_exact(NV)) {
+    let Some(window) = padded.get(origin..) else { return acc };
+    for (&step, tap) in steps.iter().zip(weights.chunks_exact(NV)) {
         let Some(row) = window.get(step..step + COLS) else { return acc };
         let w: [S::f32s; NV] = core::array::from_fn(|v| tap[v]);
         for (u, &x) in row.iter().enumerate() {
