@@ -9,14 +9,19 @@
 //! written. The vector code is written once over [`pulp::Simd`]; `pulp` detects the instruction
 //! set and compiles the loop for each.
 //!
-//! Two tile kinds ([`Tile`]), each `NV` vectors of output channels by some columns of a conv
+//! Three tile kinds ([`Tile`]), each `NV` vectors of output channels by some columns of a conv
 //! row, each multiply-add taking a weight vector and a broadcast input value:
 //!
-//! - **Columns**, for layers with many inputs: 12 accumulators with AVX2 (16 with AVX-512) in a
-//!   flat loop over the taps, as a GEMM kernel runs. 12, not 8, because on Zen 2 an FMA takes 5
-//!   cycles and two issue per cycle, so 8 chains leave a fifth of the units idle (the paper
-//!   encoder's blocks 2–4 went 20.0 → 18.6 ms there). Each row's maxima go to a row buffer in
-//!   L1, pooled across after: any pool width.
+//! - **Columns**, for layers with more inputs than the first: 12 accumulators with AVX2 (16 with
+//!   AVX-512) in a flat loop over the taps, as a GEMM kernel runs. 12, not 8, because on Zen 2
+//!   an FMA takes 5 cycles and two issue per cycle, so 8 chains leave a fifth of the units idle
+//!   (the paper encoder's blocks 2–4 went 20.0 → 18.6 ms there). Each row's maxima go to a row
+//!   buffer in L1, pooled across after: any pool width.
+//! - **Cells**, the same tile over the input stored channels last (each column's channels side
+//!   by side), for layers with more than 16 inputs. A tile's input is then 3 runs of
+//!   `(cols + 2)·cin` values, where over channel planes it is `3·cin` short pieces, one per
+//!   plane and row, scattered over the whole input; the paper encoder's 64 → 128 block went
+//!   10.9 → 9.4 ms, copy into the new layout included.
 //! - **Blocks**, for the first layer (few inputs, so few taps per tile): whole pool blocks along
 //!   a row, their rows folded in registers (8 accumulators, 16 with AVX-512), no row buffer.
 //!
@@ -48,12 +53,15 @@ enum Tile {
     /// `nv` channel vectors × `cols` conv columns of one row, whatever the pool: each row's
     /// maxima are staged in L1 and pooled across after.
     Columns { nv: usize, cols: usize },
+    /// A [`Tile::Columns`] tile over the input stored channels last, its taps by kernel
+    /// position, each over all input channels.
+    Cells { nv: usize, cols: usize },
 }
 
 impl Tile {
     fn nv(self) -> usize {
         match self {
-            Tile::Blocks { nv, .. } | Tile::Columns { nv, .. } => nv,
+            Tile::Blocks { nv, .. } | Tile::Columns { nv, .. } | Tile::Cells { nv, .. } => nv,
         }
     }
 }
@@ -63,6 +71,12 @@ impl Tile {
 /// columns, a block of 8 inputs 0.035 against 0.044 ms, but with 16 inputs the columns win (the
 /// default encoder's second block 0.247 → 0.232 ms).
 const FEW_INPUTS: usize = 8;
+
+/// Input channels up to which a layer reads channel planes, past which channels-last cells
+/// ([`Tile::Cells`]). On a Zen 2 EPYC, 16 → 32 channels at 16 × 128: 0.232 ms on planes,
+/// 0.246 on cells (the channel loop of 16 is short beside its set-up per kernel position);
+/// 32 → 64 at 8 × 32: 0.120 against 0.118; 64 → 128 at 32 × 192: 10.9 against 9.4.
+const PLANAR_INPUTS: usize = 16;
 
 /// The tile for `cin → channels` at `lanes` f32 per vector and pool width `pw`.
 ///
@@ -77,9 +91,11 @@ fn tile_for(lanes: usize, cin: usize, channels: usize, pw: usize) -> Tile {
         (8 | 16, _, 1 | 2 | 4) => Some(lanes / (nv * pw)),
         _ => None,
     };
+    let cols = if lanes == 16 { 16 } else { 12 } / nv;
     match blocks {
         Some(pb) if cin <= FEW_INPUTS => Tile::Blocks { nv, pb, pw },
-        _ => Tile::Columns { nv, cols: if lanes == 16 { 16 } else { 12 } / nv },
+        _ if cin <= PLANAR_INPUTS => Tile::Columns { nv, cols },
+        _ => Tile::Cells { nv, cols },
     }
 }
 
@@ -88,7 +104,8 @@ fn tile_for(lanes: usize, cin: usize, channels: usize, pw: usize) -> Tile {
 pub(crate) struct FmaConv {
     lanes: usize,
     tile: Tile,
-    /// `[C / (nv·lanes)][Cin][3][3][nv·lanes]`, zero-filled past C.
+    /// `[C / (nv·lanes)][Cin][3][3][nv·lanes]`, zero-filled past C; `[..][3][3][Cin][..]` for
+    /// [`Tile::Cells`], whose taps run by kernel position.
     packed: Vec<f32>,
     /// One per output channel, zero-filled like the weights.
     bias: Vec<f32>,
@@ -115,6 +132,9 @@ impl FmaConv {
                 format!("{set} kernel, tiles of {channels} channels × {pb} pool blocks of {pw}")
             }
             Tile::Columns { cols, .. } => format!("{set} kernel, tiles of {channels} channels × {cols} columns"),
+            Tile::Cells { cols, .. } => {
+                format!("{set} kernel, tiles of {channels} channels × {cols} columns, channels last")
+            }
         }
     }
 
@@ -123,7 +143,16 @@ impl FmaConv {
         let per_channel = shape.input_channels * 9;
         let width = tile.nv() * lanes;
         let blocks = bias.len().div_ceil(width);
-        let packed = crate::conv_pool::pack_channel_blocks(weights, per_channel, width);
+        let packed = if let Tile::Cells { .. } = tile {
+            let cin = shape.input_channels;
+            let by_position: Vec<f32> = weights
+                .chunks_exact(per_channel)
+                .flat_map(|filter| (0..9).flat_map(move |k| (0..cin).map(move |ci| filter[ci * 9 + k])))
+                .collect();
+            crate::conv_pool::pack_channel_blocks(&by_position, per_channel, width)
+        } else {
+            crate::conv_pool::pack_channel_blocks(weights, per_channel, width)
+        };
         let mut padded_bias = bias.to_vec();
         padded_bias.resize(blocks * width, 0.0);
         FmaConv { lanes, tile, packed, bias: padded_bias }
@@ -160,12 +189,17 @@ struct Job<'a> {
     out: &'a mut [f32],
 }
 
-/// The zero-padded input planes a tile reads.
+/// The zero-padded input a tile reads, as channel planes or channels last; the strides say
+/// which.
 struct Planes {
     padded: Vec<f32>,
-    plane: usize,
-    width: usize,
     cin: usize,
+    /// Values from one input channel to the next.
+    plane: usize,
+    /// Values from one padded row to the next.
+    row: usize,
+    /// Values from one padded column to the next.
+    column: usize,
 }
 
 impl Planes {
@@ -182,14 +216,36 @@ impl Planes {
                 dst[(top + y) * width + left..][..w].copy_from_slice(row);
             }
         }
-        Planes { padded, plane, width, cin }
+        Planes { padded, cin, plane, row: width, column: 1 }
+    }
+
+    /// The same padded input stored channels last: `(y, x, ci)`.
+    fn channels_last(shape: &ConvPoolShape, input: &[f32], width: usize, conv_rows: usize) -> Self {
+        let (cin, (h, w)) = (shape.input_channels, shape.input);
+        let [top, left, ..] = shape.padding;
+        let width = width.max(w + left);
+        let height = conv_rows + 2;
+        let mut padded = vec![0f32; cin * height * width];
+        // In blocks of 8 columns, so the cells written (8·cin values) stay in L1 while each
+        // channel's 8 values go in.
+        for y in 0..h.min(height.saturating_sub(top)) {
+            let cells = &mut padded[((top + y) * width + left) * cin..][..w * cin];
+            for (x0, block) in cells.chunks_mut(8 * cin).enumerate() {
+                for (ci, src) in input.chunks_exact(h * w).enumerate() {
+                    for (cell, &v) in block.chunks_exact_mut(cin).zip(&src[y * w + x0 * 8..(y + 1) * w]) {
+                        cell[ci] = v;
+                    }
+                }
+            }
+        }
+        Planes { padded, cin, plane: 1, row: width * cin, column: cin }
     }
 
     /// Each tap's offset from a tile's origin, in the packed weights' order (Cin, dy, dx).
     fn steps(&self) -> Vec<usize> {
-        let (plane, width) = (self.plane, self.width);
+        let (plane, row, column) = (self.plane, self.row, self.column);
         (0..self.cin)
-            .flat_map(|ci| (0..3).flat_map(move |dy| (0..3).map(move |dx| ci * plane + dy * width + dx)))
+            .flat_map(|ci| (0..3).flat_map(move |dy| (0..3).map(move |dx| ci * plane + dy * row + dx * column)))
             .collect()
     }
 }
@@ -212,10 +268,14 @@ impl WithSimd for Job<'_> {
             Tile::Blocks { nv: 1, pb: 4, pw: 4 } => self.blocks::<S, 1, 4, 4>(simd),
             Tile::Blocks { nv: 1, pb: 8, pw: 2 } => self.blocks::<S, 1, 8, 2>(simd),
             Tile::Blocks { nv: 1, pb: 16, pw: 1 } => self.blocks::<S, 1, 16, 1>(simd),
-            Tile::Columns { nv: 2, cols: 6 } => self.columns::<S, 2, 6>(simd),
-            Tile::Columns { nv: 1, cols: 12 } => self.columns::<S, 1, 12>(simd),
-            Tile::Columns { nv: 2, cols: 8 } => self.columns::<S, 2, 8>(simd),
-            Tile::Columns { nv: 1, cols: 16 } => self.columns::<S, 1, 16>(simd),
+            Tile::Columns { nv: 2, cols: 6 } => self.columns::<S, 2, 6>(simd, false),
+            Tile::Columns { nv: 1, cols: 12 } => self.columns::<S, 1, 12>(simd, false),
+            Tile::Columns { nv: 2, cols: 8 } => self.columns::<S, 2, 8>(simd, false),
+            Tile::Columns { nv: 1, cols: 16 } => self.columns::<S, 1, 16>(simd, false),
+            Tile::Cells { nv: 2, cols: 6 } => self.columns::<S, 2, 6>(simd, true),
+            Tile::Cells { nv: 1, cols: 12 } => self.columns::<S, 1, 12>(simd, true),
+            Tile::Cells { nv: 2, cols: 8 } => self.columns::<S, 2, 8>(simd, true),
+            Tile::Cells { nv: 1, cols: 16 } => self.columns::<S, 1, 16>(simd, true),
             // tile_for returns only the shapes above.
             _ => debug_assert!(false, "a tile shape without a kernel"),
         }
@@ -265,7 +325,7 @@ impl Job<'_> {
             |weights, bias, i, staged| {
                 let mut cells = staged.chunks_exact_mut(NV);
                 for t in 0..tiles {
-                    let origin = i * ph * planes.width + t * PB * PW;
+                    let origin = i * ph * planes.row + t * PB * PW;
                     let best = pooled_tile::<S, NV, PB, PW>(simd, &planes, origin, ph, weights, bias, floor);
                     for column in 0..PB {
                         let Some(cell) = cells.next() else { return };
@@ -278,16 +338,22 @@ impl Job<'_> {
         );
     }
 
-    /// [`Tile::Columns`]: each conv row of a tile, its maxima staged, then pooled across.
+    /// [`Tile::Columns`] (over channel planes) and [`Tile::Cells`] (over channels-last
+    /// cells): each conv row of a tile, its maxima staged, then pooled across.
     #[inline(always)]
-    fn columns<S: Simd, const NV: usize, const COLS: usize>(self, simd: S) {
+    fn columns<S: Simd, const NV: usize, const COLS: usize>(self, simd: S, channels_last: bool) {
         let s = self.shape;
         let (ph, pw) = s.pool;
         let Some((oh, ow)) = s.output() else { return };
         // Only the conv columns a pool block covers are computed, in tiles of COLS.
         let tiles = (ow * pw).div_ceil(COLS);
-        let planes = Planes::new(s, self.input, tiles * COLS + 2, oh * ph);
-        let steps = planes.steps();
+        let (planes, steps) = if channels_last {
+            (Planes::channels_last(s, self.input, tiles * COLS + 2, oh * ph), Vec::new())
+        } else {
+            let planes = Planes::new(s, self.input, tiles * COLS + 2, oh * ph);
+            let steps = planes.steps();
+            (planes, steps)
+        };
         let floor = simd.splat_f32s(self.floor);
         // First each conv column's maximum over the block's rows, then the maximum over each
         // pool block's columns in place.
@@ -299,8 +365,12 @@ impl Job<'_> {
                 // input rows, still in L1.
                 for (t, tile) in staged.chunks_exact_mut(COLS * NV).enumerate() {
                     for r in 0..ph {
-                        let origin = (i * ph + r) * planes.width + t * COLS;
-                        let acc = conv_tile::<S, NV, COLS>(simd, &planes.padded, &steps, origin, weights, bias);
+                        let origin = (i * ph + r) * planes.row + t * COLS * planes.column;
+                        let acc = if channels_last {
+                            conv_cells::<S, NV, COLS>(simd, &planes, origin, weights, bias)
+                        } else {
+                            conv_tile::<S, NV, COLS>(simd, &planes.padded, &steps, origin, weights, bias)
+                        };
                         for (u, cell) in tile.chunks_exact_mut(NV).enumerate() {
                             for (cell, acc) in cell.iter_mut().zip(&acc) {
                                 let best = if r == 0 { floor } else { *cell };
@@ -361,7 +431,7 @@ fn pooled_tile<S: Simd, const NV: usize, const PB: usize, const PW: usize>(
         let mut taps = weights.chunks_exact(NV);
         for ci in 0..planes.cin {
             for dy in 0..3 {
-                let start = ci * planes.plane + origin + (r + dy) * planes.width;
+                let start = ci * planes.plane + origin + (r + dy) * planes.row;
                 let Some(row) = planes.padded.get(start..start + PB * PW + 2) else { return best };
                 for dx in 0..3 {
                     let Some(tap) = taps.next() else { return best };
@@ -419,6 +489,37 @@ fn conv_tile<S: Simd, const NV: usize, const COLS: usize>(
     acc
 }
 
+/// One [`Tile::Cells`] tile: as [`conv_tile`], over channels-last `planes`, the taps by
+/// kernel position, each over all input channels. A position's `COLS` columns are then
+/// `COLS` runs of `cin` values side by side, read in step.
+#[inline(always)]
+fn conv_cells<S: Simd, const NV: usize, const COLS: usize>(
+    simd: S,
+    planes: &Planes,
+    origin: usize,
+    weights: &[S::f32s],
+    bias: [S::f32s; NV],
+) -> [[S::f32s; COLS]; NV] {
+    let mut acc: [[S::f32s; COLS]; NV] = core::array::from_fn(|v| [bias[v]; COLS]);
+    let cin = planes.cin;
+    for (k, taps) in weights.chunks_exact(cin * NV).take(9).enumerate() {
+        let start = origin + (k / 3) * planes.row + (k % 3) * cin;
+        let Some(window) = planes.padded.get(start..start + COLS * cin) else { return acc };
+        // Each column's run is exactly `cin` long, so the compiler drops the checks in the loop.
+        let columns: [&[f32]; COLS] = core::array::from_fn(|u| &window[u * cin..][..cin]);
+        for (tap, ci) in taps.chunks_exact(NV).zip(0..cin) {
+            let w: [S::f32s; NV] = core::array::from_fn(|v| tap[v]);
+            for (u, column) in columns.iter().enumerate() {
+                let x = simd.splat_f32s(column[ci]);
+                for v in 0..NV {
+                    acc[v][u] = simd.mul_add_e_f32s(w[v], x, acc[v][u]);
+                }
+            }
+        }
+    }
+    acc
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -433,10 +534,12 @@ mod tests {
             .into_iter()
             .chain([(2, 2, 4), (2, 4, 2), (2, 8, 1), (1, 4, 4), (1, 8, 2), (1, 16, 1)])
             .map(|(nv, pb, pw)| Tile::Blocks { nv, pb, pw });
-        let columns = [(2, 6), (1, 12), (2, 8), (1, 16)].into_iter().map(|(nv, cols)| Tile::Columns { nv, cols });
+        let shapes = [(2, 6), (1, 12), (2, 8), (1, 16)];
+        let columns = shapes.into_iter().map(|(nv, cols)| Tile::Columns { nv, cols });
+        let cells = shapes.into_iter().map(|(nv, cols)| Tile::Cells { nv, cols });
         let value = |i: usize, seed: usize| ((((i + seed) * 7919) % 211) as f32 - 105.0) / 50.0;
         let mut checked = 0;
-        for (k, tile) in blocks.chain(columns).enumerate() {
+        for (k, tile) in blocks.chain(columns).chain(cells).enumerate() {
             // Pools whose blocks straddle column tiles (4 and 3 against 6, 8, 12 and 16
             // columns), pooled widths that leave a part tile, channels that leave a part vector.
             for (cin, input, padding, pool, channels) in [
@@ -444,10 +547,11 @@ mod tests {
                 (2, (6, 61), [0, 1, 1, 0], (3, 1), 2 * lanes + 3),
                 (4, (9, 40), [1, 1, 1, 1], (2, 3), lanes + 1),
                 (1, (5, 17), [1, 0, 0, 1], (1, 2), 2 * lanes),
+                (PLANAR_INPUTS + 3, (4, 27), [1, 1, 0, 1], (2, 2), lanes + 5),
             ] {
                 let pool = match tile {
                     Tile::Blocks { pw, .. } => (pool.0, pw),
-                    Tile::Columns { .. } => pool,
+                    Tile::Columns { .. } | Tile::Cells { .. } => pool,
                 };
                 let shape = ConvPoolShape { input_channels: cin, input, kernel: (3, 3), padding, pool };
                 let weights: Vec<f32> = (0..channels * cin * 9).map(|i| value(i, k)).collect();
@@ -458,7 +562,9 @@ mod tests {
                 let mut got = vec![f32::NAN; want.len()];
                 assert!(conv.run(&shape, channels, 0.0, &x, &mut got));
                 let worst = got.iter().zip(&want).map(|(a, b)| (a - b).abs()).fold(0.0, f32::max);
-                assert!(worst < 1e-5, "{tile:?}, {shape:?}: max |Δ| = {worst}");
+                // Both sum in f32, in different orders: rounding grows with the terms summed.
+                let tolerance = 1e-5 * cin.max(1) as f32;
+                assert!(worst < tolerance, "{tile:?}, {shape:?}: max |Δ| = {worst}");
                 checked += want.iter().filter(|v| **v > 0.0).count();
             }
         }
@@ -472,7 +578,7 @@ mod tests {
             for channels in [1, 8, 9, 16, 17, 64] {
                 let nv = if channels > lanes { 2 } else { 1 };
                 for pw in 1..=5 {
-                    for cin in [1, FEW_INPUTS, FEW_INPUTS + 1, 64] {
+                    for cin in [1, FEW_INPUTS, FEW_INPUTS + 1, PLANAR_INPUTS, PLANAR_INPUTS + 1, 64] {
                         match tile_for(lanes, cin, channels, pw) {
                             Tile::Blocks { nv: n, pb, pw: p } => {
                                 assert!(cin <= FEW_INPUTS && [1, 2, 4].contains(&pw));
@@ -480,8 +586,10 @@ mod tests {
                                 // Accumulators and block maxima: half the register file.
                                 assert_eq!(nv * pb * pw, lanes);
                             }
-                            Tile::Columns { nv: n, cols } => {
+                            Tile::Columns { nv: n, cols } | Tile::Cells { nv: n, cols } => {
                                 assert!(cin > FEW_INPUTS || ![1, 2, 4].contains(&pw));
+                                let cells = matches!(tile_for(lanes, cin, channels, pw), Tile::Cells { .. });
+                                assert_eq!(cells, cin > PLANAR_INPUTS, "{cin} inputs");
                                 assert_eq!(n, nv);
                                 // 10 hide Zen 2's 5-cycle latency on its two FMA units; the
                                 // weights and one broadcast still fit beside them.

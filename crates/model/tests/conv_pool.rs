@@ -90,6 +90,10 @@ fn the_fused_kernel_matches_a_naive_convolution_for_odd_sizes_paddings_and_pools
         (9, (5, 50), (3, 3), [1, 1, 1, 1], (2, 3), 16),
         (10, (4, 29), (3, 3), [0, 1, 1, 0], (1, 5), 9),
         (16, (4, 26), (3, 3), [1, 1, 1, 1], (3, 8), 20),
+        // More than 16: the column tiles over channels-last cells.
+        (17, (5, 31), (3, 3), [1, 1, 1, 1], (2, 4), 20),
+        (24, (6, 26), (3, 3), [0, 1, 1, 0], (3, 5), 9),
+        (32, (4, 14), (3, 3), [1, 1, 1, 1], (2, 2), 33),
     ];
     let mut negatives_seen = false;
     let mut fma_cases = 0;
@@ -152,8 +156,8 @@ fn fma_cpu() -> bool {
 fn a_nan_in_the_input_never_wins_a_pool_block() {
     // One NaN input poisons the conv outputs that read it; the pool keeps the block's other
     // values (or the floor), on both kernels, like tract's ReLU + max-pool on finite inputs.
-    // Two input channels and twelve: both tile kinds of the FMA kernel.
-    for cin in [2, 12] {
+    // Two input channels, twelve and 24: the three tile kinds of the FMA kernel.
+    for cin in [2, 12, 24] {
         let shape =
             ConvPoolShape { input_channels: cin, input: (4, 16), kernel: (3, 3), padding: [1; 4], pool: (2, 4) };
         let weights = values(20 * cin * 9, 3);
