@@ -12,7 +12,7 @@
 //! Three tile kinds ([`Tile`]), each `NV` vectors of output channels by some columns of a conv
 //! row, each multiply-add taking a weight vector and a broadcast input value:
 //!
-//! - **Columns**, for layers with more inputs than the first: 12 accumulators with AVX2 (16 with
+//! - **Columns**, for layers of 9 to 16 inputs: 12 accumulators with AVX2 (16 with
 //!   AVX-512) in a flat loop over the taps, as a GEMM kernel runs. 12, not 8, because on Zen 2
 //!   an FMA takes 5 cycles and two issue per cycle, so 8 chains leave a fifth of the units idle
 //!   (the paper encoder's blocks 2–4 went 20.0 → 18.6 ms there). Each row's maxima go to a row
@@ -53,8 +53,8 @@ enum Tile {
     /// `nv` channel vectors × `cols` conv columns of one row, whatever the pool: each row's
     /// maxima are staged in L1 and pooled across after.
     Columns { nv: usize, cols: usize },
-    /// A [`Tile::Columns`] tile over the input stored channels last, its taps by kernel
-    /// position, each over all input channels.
+    /// A [`Tile::Columns`] tile over the input stored channels last, its taps by kernel row:
+    /// each kernel row reads one run of memory per column.
     Cells { nv: usize, cols: usize },
 }
 
@@ -73,9 +73,9 @@ impl Tile {
 const FEW_INPUTS: usize = 8;
 
 /// Input channels up to which a layer reads channel planes, past which channels-last cells
-/// ([`Tile::Cells`]). On a Zen 2 EPYC, 16 → 32 channels at 16 × 128: 0.232 ms on planes,
-/// 0.246 on cells (the channel loop of 16 is short beside its set-up per kernel position);
-/// 32 → 64 at 8 × 32: 0.120 against 0.118; 64 → 128 at 32 × 192: 10.9 against 9.4.
+/// ([`Tile::Cells`]). On a Zen 2 EPYC, 16 → 32 channels at 16 × 128: 0.229 ms on planes,
+/// 0.238 on cells; 32 → 64 at 8 × 32: 0.120 against 0.117; 64 → 128 at 32 × 192: 10.9
+/// against 9.4.
 const PLANAR_INPUTS: usize = 16;
 
 /// The tile for `cin → channels` at `lanes` f32 per vector and pool width `pw`.
@@ -105,7 +105,7 @@ pub(crate) struct FmaConv {
     lanes: usize,
     tile: Tile,
     /// `[C / (nv·lanes)][Cin][3][3][nv·lanes]`, zero-filled past C; `[..][3][3][Cin][..]` for
-    /// [`Tile::Cells`], whose taps run by kernel position.
+    /// [`Tile::Cells`], whose taps run by kernel row, each row's over all input channels.
     packed: Vec<f32>,
     /// One per output channel, zero-filled like the weights.
     bias: Vec<f32>,
@@ -489,9 +489,9 @@ fn conv_tile<S: Simd, const NV: usize, const COLS: usize>(
     acc
 }
 
-/// One [`Tile::Cells`] tile: as [`conv_tile`], over channels-last `planes`, the taps by
-/// kernel position, each over all input channels. A position's `COLS` columns are then
-/// `COLS` runs of `cin` values side by side, read in step.
+/// One [`Tile::Cells`] tile: as [`conv_tile`], over channels-last `planes`, the taps by kernel
+/// row. A kernel row's taps (its 3 columns, each over all input channels) then read, for each
+/// of the tile's `COLS` columns, one run of `3·cin` values, the runs side by side `cin` apart.
 #[inline(always)]
 fn conv_cells<S: Simd, const NV: usize, const COLS: usize>(
     simd: S,
@@ -501,16 +501,16 @@ fn conv_cells<S: Simd, const NV: usize, const COLS: usize>(
     bias: [S::f32s; NV],
 ) -> [[S::f32s; COLS]; NV] {
     let mut acc: [[S::f32s; COLS]; NV] = core::array::from_fn(|v| [bias[v]; COLS]);
-    let cin = planes.cin;
-    for (k, taps) in weights.chunks_exact(cin * NV).take(9).enumerate() {
-        let start = origin + (k / 3) * planes.row + (k % 3) * cin;
-        let Some(window) = planes.padded.get(start..start + COLS * cin) else { return acc };
-        // Each column's run is exactly `cin` long, so the compiler drops the checks in the loop.
-        let columns: [&[f32]; COLS] = core::array::from_fn(|u| &window[u * cin..][..cin]);
-        for (tap, ci) in taps.chunks_exact(NV).zip(0..cin) {
+    let run = 3 * planes.cin;
+    for (dy, taps) in weights.chunks_exact(run * NV).take(3).enumerate() {
+        let start = origin + dy * planes.row;
+        let Some(window) = planes.padded.get(start..start + (COLS - 1) * planes.cin + run) else { return acc };
+        // Each column's run is exactly `run` long, so the compiler drops the checks in the loop.
+        let columns: [&[f32]; COLS] = core::array::from_fn(|u| &window[u * planes.cin..][..run]);
+        for (tap, j) in taps.chunks_exact(NV).zip(0..run) {
             let w: [S::f32s; NV] = core::array::from_fn(|v| tap[v]);
             for (u, column) in columns.iter().enumerate() {
-                let x = simd.splat_f32s(column[ci]);
+                let x = simd.splat_f32s(column[j]);
                 for v in 0..NV {
                     acc[v][u] = simd.mul_add_e_f32s(w[v], x, acc[v][u]);
                 }
