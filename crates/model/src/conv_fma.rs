@@ -406,10 +406,14 @@ impl Job<'_> {
     }
 }
 
-/// `a > best ? a : best`: a NaN never wins, as in the pool this replaces.
+/// `a > best ? a : best`: a NaN never wins, as in the pool this replaces. x86's `maxps a, best`
+/// is exactly that (with a NaN or equal values it returns its second operand). Written as a
+/// compare and a select, the compiler turned each update of a staged cell into a masked store
+/// (`vmaskmovps`, slow on Zen 2): the default encoder's 16 → 32 block took 0.229 ms that way
+/// against 0.211, its first block 0.085 against 0.073.
 #[inline(always)]
 fn max_keep<S: Simd>(simd: S, a: S::f32s, best: S::f32s) -> S::f32s {
-    simd.select_f32s(simd.greater_than_f32s(a, best), a, best)
+    simd.max_f32s(a, best)
 }
 
 /// One [`Tile::Blocks`] tile of pooled output: for `NV·lanes` channels and `PB` pool blocks of
@@ -569,6 +573,39 @@ mod tests {
             }
         }
         assert!(checked > 2000, "{checked} positive outputs compared");
+    }
+
+    #[test]
+    fn max_keep_never_lets_a_nan_win_and_keeps_the_best_on_ties() {
+        const PAIRS: [(f32, f32); 6] =
+            [(f32::NAN, 1.0), (1.0, f32::NAN), (2.0, 1.0), (1.0, 2.0), (0.0, -0.0), (-0.0, 0.0)];
+        struct Check;
+        impl WithSimd for Check {
+            type Output = Vec<f32>;
+            #[inline(always)]
+            fn with_simd<S: Simd>(self, simd: S) -> Vec<f32> {
+                let mut lanes = [0f32; 16];
+                PAIRS
+                    .iter()
+                    .map(|&(a, best)| {
+                        S::as_mut_simd_f32s(&mut lanes).0[0] =
+                            max_keep(simd, simd.splat_f32s(a), simd.splat_f32s(best));
+                        lanes[0]
+                    })
+                    .collect()
+            }
+        }
+        #[allow(unreachable_patterns)]
+        let got = match Arch::new() {
+            Arch::V3(simd) => Simd::vectorize(simd, Check),
+            Arch::V4(simd) => Simd::vectorize(simd, Check),
+            _ => return,
+        };
+        for (&(a, best), got) in PAIRS.iter().zip(got) {
+            // The comparison of the pool this kernel replaces, bit for bit.
+            let want = if a > best { a } else { best };
+            assert_eq!(got.to_bits(), want.to_bits(), "max_keep({a}, {best}) = {got}");
+        }
     }
 
     #[test]
