@@ -6,9 +6,11 @@ both alike. Outside the Rust build and the tests.
 
   pip install onnxruntime numpy
   source scripts/env.sh && cargo build --release -p mmplace-cli
-  python3 scripts/bench_encoder_peers.py [--rounds 3] [--runs 5] [model.onnx ...]
+  python3 scripts/bench_encoder_peers.py [--rounds 3] [--runs 5] [--nodes] [model.onnx ...]
 
-Without model files it times the two built-in architectures (random weights).
+Without model files it times the two built-in architectures (random weights). --nodes adds
+onnxruntime's own time per node (its profiler, median over the runs), to set beside
+`cargo run --release -p mmplace-model --example profile_encoder -- paper --nodes`.
 """
 import argparse, json, os, pathlib, shutil, statistics, subprocess, sys, tempfile, time
 import numpy as np
@@ -41,6 +43,29 @@ def time_onnxruntime(path, runs, seconds):
     return statistics.median(out)
 
 
+def onnxruntime_nodes(path, frames):
+    """Median time per node over `frames` runs, from onnxruntime's profiler: [(node, op, ms)]."""
+    opts = ort.SessionOptions()
+    opts.intra_op_num_threads = 1
+    opts.inter_op_num_threads = 1
+    opts.enable_profiling = True
+    opts.profile_file_prefix = str(pathlib.Path(tempfile.mkdtemp(prefix="mmplace-ort-")) / "profile")
+    sess = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
+    inp = sess.get_inputs()[0]
+    x = (np.arange(int(np.prod(inp.shape[1:]))) % 97 / 97.0).astype(np.float32).reshape([1] + list(inp.shape[1:]))
+    for _ in range(frames):
+        sess.run(None, {inp.name: x})
+    profile = pathlib.Path(sess.end_profiling())
+    events = json.loads(profile.read_text())
+    shutil.rmtree(profile.parent, ignore_errors=True)
+    times = {}
+    for e in events:
+        if e.get("cat") == "Node" and e["name"].endswith("_kernel_time"):
+            times.setdefault((e["name"][: -len("_kernel_time")], e["args"].get("op_name", "?")), []).append(e["dur"])
+    # The first frames include the session's warm-up; the median leaves them out.
+    return [(name, op, statistics.median(d) / 1e3) for (name, op), d in times.items()]
+
+
 def time_tract(path, runs, seconds):
     cmd = [str(MMPLACE), "bench", "encoder", "--model", str(path), "--runs", str(runs), "--seconds", str(seconds), "--json"]
     line = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout.strip().splitlines()[-1]
@@ -53,6 +78,7 @@ def main():
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--runs", type=int, default=5)
     ap.add_argument("--seconds", type=float, default=1.0)
+    ap.add_argument("--nodes", action="store_true", help="also onnxruntime's time per node")
     args = ap.parse_args()
     if not MMPLACE.exists():
         sys.exit(f"{MMPLACE} not found: source scripts/env.sh && cargo build --release -p mmplace-cli first")
@@ -80,6 +106,12 @@ def run(args, tmp):
         print(f"{path.stem}: tract {statistics.median(tract):.3f} ms [{min(tract):.3f}–{max(tract):.3f}], "
               f"onnxruntime {statistics.median(onnx):.3f} ms [{min(onnx):.3f}–{max(onnx):.3f}], "
               f"tract/onnxruntime {statistics.median(ratios):.2f}× [{min(ratios):.2f}–{max(ratios):.2f}]")
+        if args.nodes:
+            # About a second of frames, at least 20.
+            nodes = onnxruntime_nodes(path, max(20, int(1e3 / statistics.median(onnx))))
+            for name, op, ms in nodes:
+                print(f"  onnxruntime {ms:8.3f} ms  {op:14s} {name}")
+            print(f"  onnxruntime {sum(ms for _, _, ms in nodes):8.3f} ms  in all nodes")
 
 
 if __name__ == "__main__":

@@ -506,6 +506,9 @@ fn conv_cells<S: Simd, const NV: usize, const COLS: usize>(
 ) -> [[S::f32s; COLS]; NV] {
     let mut acc: [[S::f32s; COLS]; NV] = core::array::from_fn(|v| [bias[v]; COLS]);
     let run = 3 * planes.cin;
+    if run == 0 {
+        return acc;
+    }
     for (dy, taps) in weights.chunks_exact(run * NV).take(3).enumerate() {
         let start = origin + dy * planes.row;
         let Some(window) = planes.padded.get(start..start + (COLS - 1) * planes.cin + run) else { return acc };
