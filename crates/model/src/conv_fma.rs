@@ -9,19 +9,18 @@
 //! written. The vector code is written once over [`pulp::Simd`]; `pulp` detects the instruction
 //! set and compiles the loop for each.
 //!
-//! Three tile kinds ([`Tile`]), each `NV` vectors of output channels by some columns of a conv
+//! Two tile kinds ([`Tile`]), each `NV` vectors of output channels by some columns of a conv
 //! row, each multiply-add taking a weight vector and a broadcast input value:
 //!
-//! - **Columns**, for layers of 9 to 16 inputs: 12 accumulators with AVX2 (16 with
+//! - **Columns**, for layers with more than 8 inputs: 12 accumulators with AVX2 (16 with
 //!   AVX-512) in a flat loop over the taps, as a GEMM kernel runs. 12, not 8, because on Zen 2
 //!   an FMA takes 5 cycles and two issue per cycle, so 8 chains leave a fifth of the units idle
 //!   (the paper encoder's blocks 2–4 went 20.0 → 18.6 ms there). Each row's maxima go to a row
-//!   buffer in L1, pooled across after: any pool width.
-//! - **Cells**, the same tile over the input stored channels last (each column's channels side
-//!   by side), for layers with more than 16 inputs. A tile's input is then 3 runs of
-//!   `(cols + 2)·cin` values, where over channel planes it is `3·cin` short pieces, one per
-//!   plane and row, scattered over the whole input; the paper encoder's 64 → 128 block went
-//!   10.9 → 9.4 ms, copy into the new layout included.
+//!   buffer in L1, pooled across after: any pool width. Up to 16 inputs the tile reads channel
+//!   planes; past that it reads the input copied channels last (each column's channels side by
+//!   side). A tile's input is then 3 runs of `(cols + 2)·cin` values, where over channel planes
+//!   it is `3·cin` short pieces, one per plane and row, scattered over the whole input; the
+//!   paper encoder's 64 → 128 block went 10.9 → 9.4 ms, copy into the new layout included.
 //! - **Blocks**, for the first layer (few inputs, so few taps per tile): whole pool blocks along
 //!   a row, their rows folded in registers (8 accumulators, 16 with AVX-512), no row buffer.
 //!
@@ -51,17 +50,16 @@ enum Tile {
     /// conv row would cost as much as they do.
     Blocks { nv: usize, pb: usize, pw: usize },
     /// `nv` channel vectors × `cols` conv columns of one row, whatever the pool: each row's
-    /// maxima are staged in L1 and pooled across after.
-    Columns { nv: usize, cols: usize },
-    /// A [`Tile::Columns`] tile over the input stored channels last, its taps by kernel row:
-    /// each kernel row reads one run of memory per column.
-    Cells { nv: usize, cols: usize },
+    /// maxima are staged in L1 and pooled across after. Over channel planes, or over the input
+    /// stored `channels_last` with the taps by kernel row (each kernel row then reads one run
+    /// of memory per column).
+    Columns { nv: usize, cols: usize, channels_last: bool },
 }
 
 impl Tile {
     fn nv(self) -> usize {
         match self {
-            Tile::Blocks { nv, .. } | Tile::Columns { nv, .. } | Tile::Cells { nv, .. } => nv,
+            Tile::Blocks { nv, .. } | Tile::Columns { nv, .. } => nv,
         }
     }
 }
@@ -73,7 +71,7 @@ impl Tile {
 const FEW_INPUTS: usize = 8;
 
 /// Input channels up to which a layer reads channel planes, past which channels-last cells
-/// ([`Tile::Cells`]). On a Zen 2 EPYC, 16 → 32 channels at 16 × 128: 0.229 ms on planes,
+/// (`Tile::Columns { channels_last: true, .. }`). On a Zen 2 EPYC, 16 → 32 channels at 16 × 128: 0.229 ms on planes,
 /// 0.238 on cells; 32 → 64 at 8 × 32: 0.120 against 0.117; 64 → 128 at 32 × 192: 10.9
 /// against 9.4.
 const PLANAR_INPUTS: usize = 16;
@@ -94,8 +92,7 @@ fn tile_for(lanes: usize, cin: usize, channels: usize, pw: usize) -> Tile {
     let cols = if lanes == 16 { 16 } else { 12 } / nv;
     match blocks {
         Some(pb) if cin <= FEW_INPUTS => Tile::Blocks { nv, pb, pw },
-        _ if cin <= PLANAR_INPUTS => Tile::Columns { nv, cols },
-        _ => Tile::Cells { nv, cols },
+        _ => Tile::Columns { nv, cols, channels_last: cin > PLANAR_INPUTS },
     }
 }
 
@@ -105,7 +102,7 @@ pub(crate) struct FmaConv {
     lanes: usize,
     tile: Tile,
     /// `[C / (nv·lanes)][Cin][3][3][nv·lanes]`, zero-filled past C; `[..][3][3][Cin][..]` for
-    /// [`Tile::Cells`], whose taps run by kernel row, each row's over all input channels.
+    /// channels-last column tiles, whose taps run by kernel row, each row's over all inputs.
     packed: Vec<f32>,
     /// One per output channel, zero-filled like the weights.
     bias: Vec<f32>,
@@ -131,9 +128,9 @@ impl FmaConv {
             Tile::Blocks { pb, pw, .. } => {
                 format!("{set} kernel, tiles of {channels} channels × {pb} pool blocks of {pw}")
             }
-            Tile::Columns { cols, .. } => format!("{set} kernel, tiles of {channels} channels × {cols} columns"),
-            Tile::Cells { cols, .. } => {
-                format!("{set} kernel, tiles of {channels} channels × {cols} columns, channels last")
+            Tile::Columns { cols, channels_last, .. } => {
+                let layout = if channels_last { ", channels last" } else { "" };
+                format!("{set} kernel, tiles of {channels} channels × {cols} columns{layout}")
             }
         }
     }
@@ -143,7 +140,7 @@ impl FmaConv {
         let per_channel = shape.input_channels * 9;
         let width = tile.nv() * lanes;
         let blocks = bias.len().div_ceil(width);
-        let packed = if let Tile::Cells { .. } = tile {
+        let packed = if let Tile::Columns { channels_last: true, .. } = tile {
             let cin = shape.input_channels;
             let by_position: Vec<f32> = weights
                 .chunks_exact(per_channel)
@@ -203,32 +200,27 @@ struct Planes {
 }
 
 impl Planes {
-    /// The input zero-padded to planes `width` wide, as tall as `conv_rows` conv rows need.
-    fn new(shape: &ConvPoolShape, input: &[f32], width: usize, conv_rows: usize) -> Self {
+    /// The input zero-padded to `width` columns, as tall as `conv_rows` conv rows need: as
+    /// channel planes, or stored channels last, `(y, x, ci)`.
+    fn new(shape: &ConvPoolShape, input: &[f32], width: usize, conv_rows: usize, channels_last: bool) -> Self {
         let (cin, (h, w)) = (shape.input_channels, shape.input);
         let [top, left, ..] = shape.padding;
         let width = width.max(w + left);
         let height = conv_rows + 2;
         let plane = height * width;
         let mut padded = vec![0f32; cin * plane];
-        for (src, dst) in input.chunks_exact(h * w).zip(padded.chunks_exact_mut(plane)) {
-            for (y, row) in src.chunks_exact(w).enumerate().take(height.saturating_sub(top)) {
-                dst[(top + y) * width + left..][..w].copy_from_slice(row);
+        let rows = h.min(height.saturating_sub(top));
+        if !channels_last {
+            for (src, dst) in input.chunks_exact(h * w).zip(padded.chunks_exact_mut(plane)) {
+                for (y, row) in src.chunks_exact(w).enumerate().take(rows) {
+                    dst[(top + y) * width + left..][..w].copy_from_slice(row);
+                }
             }
+            return Planes { padded, cin, plane, row: width, column: 1 };
         }
-        Planes { padded, cin, plane, row: width, column: 1 }
-    }
-
-    /// The same padded input stored channels last: `(y, x, ci)`.
-    fn channels_last(shape: &ConvPoolShape, input: &[f32], width: usize, conv_rows: usize) -> Self {
-        let (cin, (h, w)) = (shape.input_channels, shape.input);
-        let [top, left, ..] = shape.padding;
-        let width = width.max(w + left);
-        let height = conv_rows + 2;
-        let mut padded = vec![0f32; cin * height * width];
         // In blocks of 8 columns, so the cells written (8·cin values) stay in L1 while each
         // channel's 8 values go in.
-        for y in 0..h.min(height.saturating_sub(top)) {
+        for y in 0..rows {
             let cells = &mut padded[((top + y) * width + left) * cin..][..w * cin];
             for (x0, block) in cells.chunks_mut(8 * cin).enumerate() {
                 for (ci, src) in input.chunks_exact(h * w).enumerate() {
@@ -268,14 +260,10 @@ impl WithSimd for Job<'_> {
             Tile::Blocks { nv: 1, pb: 4, pw: 4 } => self.blocks::<S, 1, 4, 4>(simd),
             Tile::Blocks { nv: 1, pb: 8, pw: 2 } => self.blocks::<S, 1, 8, 2>(simd),
             Tile::Blocks { nv: 1, pb: 16, pw: 1 } => self.blocks::<S, 1, 16, 1>(simd),
-            Tile::Columns { nv: 2, cols: 6 } => self.columns::<S, 2, 6>(simd, false),
-            Tile::Columns { nv: 1, cols: 12 } => self.columns::<S, 1, 12>(simd, false),
-            Tile::Columns { nv: 2, cols: 8 } => self.columns::<S, 2, 8>(simd, false),
-            Tile::Columns { nv: 1, cols: 16 } => self.columns::<S, 1, 16>(simd, false),
-            Tile::Cells { nv: 2, cols: 6 } => self.columns::<S, 2, 6>(simd, true),
-            Tile::Cells { nv: 1, cols: 12 } => self.columns::<S, 1, 12>(simd, true),
-            Tile::Cells { nv: 2, cols: 8 } => self.columns::<S, 2, 8>(simd, true),
-            Tile::Cells { nv: 1, cols: 16 } => self.columns::<S, 1, 16>(simd, true),
+            Tile::Columns { nv: 2, cols: 6, channels_last } => self.columns::<S, 2, 6>(simd, channels_last),
+            Tile::Columns { nv: 1, cols: 12, channels_last } => self.columns::<S, 1, 12>(simd, channels_last),
+            Tile::Columns { nv: 2, cols: 8, channels_last } => self.columns::<S, 2, 8>(simd, channels_last),
+            Tile::Columns { nv: 1, cols: 16, channels_last } => self.columns::<S, 1, 16>(simd, channels_last),
             // tile_for returns only the shapes above.
             _ => debug_assert!(false, "a tile shape without a kernel"),
         }
@@ -317,7 +305,7 @@ impl Job<'_> {
         let Some((oh, ow)) = s.output() else { return };
         // Wide enough for every tile's reads (extra columns are zeros, their results never stored).
         let tiles = ow.div_ceil(PB);
-        let planes = Planes::new(s, self.input, tiles * PB * PW + 2, oh * ph);
+        let planes = Planes::new(s, self.input, tiles * PB * PW + 2, oh * ph, false);
         let floor = simd.splat_f32s(self.floor);
         self.each_pooled_row::<S, NV>(
             tiles * PB,
@@ -338,8 +326,8 @@ impl Job<'_> {
         );
     }
 
-    /// [`Tile::Columns`] (over channel planes) and [`Tile::Cells`] (over channels-last
-    /// cells): each conv row of a tile, its maxima staged, then pooled across.
+    /// [`Tile::Columns`], over channel planes or channels-last cells: each conv row of a tile,
+    /// its maxima staged, then pooled across.
     #[inline(always)]
     fn columns<S: Simd, const NV: usize, const COLS: usize>(self, simd: S, channels_last: bool) {
         let s = self.shape;
@@ -347,13 +335,9 @@ impl Job<'_> {
         let Some((oh, ow)) = s.output() else { return };
         // Only the conv columns a pool block covers are computed, in tiles of COLS.
         let tiles = (ow * pw).div_ceil(COLS);
-        let (planes, steps) = if channels_last {
-            (Planes::channels_last(s, self.input, tiles * COLS + 2, oh * ph), Vec::new())
-        } else {
-            let planes = Planes::new(s, self.input, tiles * COLS + 2, oh * ph);
-            let steps = planes.steps();
-            (planes, steps)
-        };
+        let planes = Planes::new(s, self.input, tiles * COLS + 2, oh * ph, channels_last);
+        // The cells' kernel walks its runs itself; the planes' reads a table of tap offsets.
+        let steps = if channels_last { Vec::new() } else { planes.steps() };
         let floor = simd.splat_f32s(self.floor);
         // First each conv column's maximum over the block's rows, then the maximum over each
         // pool block's columns in place.
@@ -493,7 +477,7 @@ fn conv_tile<S: Simd, const NV: usize, const COLS: usize>(
     acc
 }
 
-/// One [`Tile::Cells`] tile: as [`conv_tile`], over channels-last `planes`, the taps by kernel
+/// One channels-last [`Tile::Columns`] tile: as [`conv_tile`], over channels-last `planes`, the taps by kernel
 /// row. A kernel row's taps (its 3 columns, each over all input channels) then read, for each
 /// of the tile's `COLS` columns, one run of `3·cin` values, the runs side by side `cin` apart.
 #[inline(always)]
@@ -542,8 +526,8 @@ mod tests {
             .chain([(2, 2, 4), (2, 4, 2), (2, 8, 1), (1, 4, 4), (1, 8, 2), (1, 16, 1)])
             .map(|(nv, pb, pw)| Tile::Blocks { nv, pb, pw });
         let shapes = [(2, 6), (1, 12), (2, 8), (1, 16)];
-        let columns = shapes.into_iter().map(|(nv, cols)| Tile::Columns { nv, cols });
-        let cells = shapes.into_iter().map(|(nv, cols)| Tile::Cells { nv, cols });
+        let columns = shapes.into_iter().map(|(nv, cols)| Tile::Columns { nv, cols, channels_last: false });
+        let cells = shapes.into_iter().map(|(nv, cols)| Tile::Columns { nv, cols, channels_last: true });
         let value = |i: usize, seed: usize| ((((i + seed) * 7919) % 211) as f32 - 105.0) / 50.0;
         let mut checked = 0;
         for (k, tile) in blocks.chain(columns).chain(cells).enumerate() {
@@ -558,7 +542,7 @@ mod tests {
             ] {
                 let pool = match tile {
                     Tile::Blocks { pw, .. } => (pool.0, pw),
-                    Tile::Columns { .. } | Tile::Cells { .. } => pool,
+                    Tile::Columns { .. } => pool,
                 };
                 let shape = ConvPoolShape { input_channels: cin, input, kernel: (3, 3), padding, pool };
                 let weights: Vec<f32> = (0..channels * cin * 9).map(|i| value(i, k)).collect();
@@ -626,10 +610,9 @@ mod tests {
                                 // Accumulators and block maxima: half the register file.
                                 assert_eq!(nv * pb * pw, lanes);
                             }
-                            Tile::Columns { nv: n, cols } | Tile::Cells { nv: n, cols } => {
+                            Tile::Columns { nv: n, cols, channels_last } => {
                                 assert!(cin > FEW_INPUTS || ![1, 2, 4].contains(&pw));
-                                let cells = matches!(tile_for(lanes, cin, channels, pw), Tile::Cells { .. });
-                                assert_eq!(cells, cin > PLANAR_INPUTS, "{cin} inputs");
+                                assert_eq!(channels_last, cin > PLANAR_INPUTS, "{cin} inputs");
                                 assert_eq!(n, nv);
                                 // 10 hide Zen 2's 5-cycle latency on its two FMA units; the
                                 // weights and one broadcast still fit beside them.
