@@ -23,21 +23,30 @@ TARGET = pathlib.Path(os.environ.get("CARGO_TARGET_DIR", CACHE / "mmplace" / "ta
 MMPLACE = TARGET / "release" / "mmplace"
 
 
-def time_onnxruntime(path, runs, seconds):
+def onnxruntime_session(path, profile_prefix=None):
+    """One-thread CPU session on `path` and the input it runs on (batch 1, as tract's bench)."""
     opts = ort.SessionOptions()
     opts.intra_op_num_threads = 1
     opts.inter_op_num_threads = 1
+    if profile_prefix:
+        opts.enable_profiling = True
+        opts.profile_file_prefix = profile_prefix
     sess = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
     inp = sess.get_inputs()[0]
     x = (np.arange(int(np.prod(inp.shape[1:]))) % 97 / 97.0).astype(np.float32).reshape([1] + list(inp.shape[1:]))
+    return sess, {inp.name: x}
+
+
+def time_onnxruntime(path, runs, seconds):
+    sess, feed = onnxruntime_session(path)
     t0 = time.perf_counter()
     while time.perf_counter() - t0 < seconds / 5:
-        sess.run(None, {inp.name: x})
+        sess.run(None, feed)
     out = []
     for _ in range(runs):
         n, t0 = 0, time.perf_counter()
         while time.perf_counter() - t0 < seconds:
-            sess.run(None, {inp.name: x})
+            sess.run(None, feed)
             n += 1
         out.append((time.perf_counter() - t0) / n * 1e3)
     return statistics.median(out)
@@ -45,16 +54,9 @@ def time_onnxruntime(path, runs, seconds):
 
 def onnxruntime_nodes(path, frames):
     """Median time per node over `frames` runs, from onnxruntime's profiler: [(node, op, ms)]."""
-    opts = ort.SessionOptions()
-    opts.intra_op_num_threads = 1
-    opts.inter_op_num_threads = 1
-    opts.enable_profiling = True
-    opts.profile_file_prefix = str(pathlib.Path(tempfile.mkdtemp(prefix="mmplace-ort-")) / "profile")
-    sess = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
-    inp = sess.get_inputs()[0]
-    x = (np.arange(int(np.prod(inp.shape[1:]))) % 97 / 97.0).astype(np.float32).reshape([1] + list(inp.shape[1:]))
+    sess, feed = onnxruntime_session(path, str(pathlib.Path(tempfile.mkdtemp(prefix="mmplace-ort-")) / "profile"))
     for _ in range(frames):
-        sess.run(None, {inp.name: x})
+        sess.run(None, feed)
     profile = pathlib.Path(sess.end_profiling())
     events = json.loads(profile.read_text())
     shutil.rmtree(profile.parent, ignore_errors=True)
