@@ -104,16 +104,18 @@ ARCH_GFLOP = {
 
 
 def fma_peak_gflops():
-    """One core's FMA peak (scripts/fma-peak, built for this CPU), or None if it cannot be built."""
+    """One core's FMA peak at its widest vectors (scripts/fma-peak, built for this CPU) and the
+    lanes it reached it at, or (None, None) if it cannot be built."""
     target = TARGET / "fma-peak"
     env = dict(os.environ, CARGO_TARGET_DIR=str(target), RUSTFLAGS="-C target-cpu=native")
     try:
         subprocess.run(["cargo", "build", "--release", "--locked", "-q", "--manifest-path",
                         str(ROOT / "scripts" / "fma-peak" / "Cargo.toml")], env=env, check=True, capture_output=True)
         out = subprocess.run([str(target / "release" / "fma-peak")], check=True, capture_output=True, text=True).stdout
-        return json.loads(out)["gflops"]
+        peak = json.loads(out)
+        return peak["gflops"], peak["lanes"]
     except (OSError, subprocess.CalledProcessError, ValueError, KeyError):
-        return None
+        return None, None
 
 
 # ---------------------------------------------------------------- map
@@ -195,7 +197,7 @@ def main():
         rows.append(("heatmap", "IF frame → 64 × 768", ours_h, "numpy", "not installed"))
 
     # Encoder.
-    peak = fma_peak_gflops()
+    peak, peak_lanes = fma_peak_gflops()
     with tempfile.TemporaryDirectory() as tmp:
         subprocess.run([str(MMPLACE), "bench", "encoder", "--write-onnx", tmp, "--runs", "1", "--seconds", "0.05"],
                        check=True, capture_output=True)
@@ -254,7 +256,8 @@ def main():
     rows.append(("end to end", f"IF frame → heatmap → descriptor → match ({p['map_entries']} entries)",
                  fmt(1e3 / pf["median"], 1e3 / pf["max"], 1e3 / pf["min"]), "", ""))
 
-    peak_text = f"; one core's FMA peak {peak:.1f} GFLOP/s (scripts/fma-peak)" if peak else ""
+    peak_text = (f"; one core's FMA peak {peak:.1f} GFLOP/s at {peak_lanes} f32 lanes (scripts/fma-peak)"
+                 if peak else "")
     print(f"CPU: {cpu_name()}; one thread; medians of {args.runs} runs (min–max){peak_text}\n")
     print("| stage | what | mmplace | peer | peer figure |")
     print("|---|---|---|---|---|")

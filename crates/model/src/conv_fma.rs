@@ -12,8 +12,9 @@
 //! Two tile kinds ([`Tile`]), each `NV` vectors of output channels by some columns of a conv
 //! row, each multiply-add taking a weight vector and a broadcast input value:
 //!
-//! - **Columns**, for layers with more than 8 inputs: 12 accumulators with AVX2 (16 with
-//!   AVX-512) in a flat loop over the taps, as a GEMM kernel runs. 12, not 8, because on Zen 2
+//! - **Columns**, for layers with more than 8 inputs: 12 accumulators with AVX2 (12, 16 or 24
+//!   with AVX-512, whichever fits the row best) in a flat loop over the taps, as a GEMM kernel
+//!   runs. 12, not 8, because on Zen 2
 //!   an FMA takes 5 cycles and two issue per cycle, so 8 chains leave a fifth of the units idle
 //!   (the paper encoder's blocks 2–4 went 20.0 → 18.6 ms there). Each row's maxima go to a row
 //!   buffer in L1, pooled across after: any pool width. Up to 16 inputs the tile reads channel
@@ -76,20 +77,31 @@ const FEW_INPUTS: usize = 8;
 /// against 9.4.
 const PLANAR_INPUTS: usize = 16;
 
-/// The tile for `cin → channels` at `lanes` f32 per vector and pool width `pw`.
+/// The tile for `cin → channels` at `lanes` f32 per vector, pool width `pw`, and `width` conv
+/// columns per row to compute (the pooled width × `pw`).
 ///
 /// A multiply-add waits on its accumulator's previous one, so a tile runs at peak only with at
-/// least (FMA latency × FMA units) accumulators: 8 on CPUs with a 4-cycle FMA (Zen 3, Intel
+/// least (FMA latency × FMA units) accumulators: 8 on CPUs with a 4-cycle FMA (Zen 3–5, Intel
 /// since Skylake), 10 on Zen 2 (5 cycles). In AVX2's 16 registers, 12 (2 channel vectors × 6
-/// columns) leave room for the weights and the broadcast input; AVX-512's 32 take 16. A
-/// [`Tile::Blocks`] holds 8 (16), since the block maxima need registers beside them.
-fn tile_for(lanes: usize, cin: usize, channels: usize, pw: usize) -> Tile {
+/// columns) leave room for the weights and the broadcast input. AVX-512 CPUs have 32 registers
+/// and a 4-cycle FMA, so there a tile holds 12, 16 or 24 accumulators, whichever computes the
+/// fewest columns past the row's end (ties to the larger): on a Zen 5 EPYC the paper encoder's
+/// last block (12 columns) took 1.26 ms in tiles of 12 columns against 1.67 in tiles of 8, 4 of
+/// them wasted; where both fit a row exactly they ran level. A [`Tile::Blocks`] holds 8 (16),
+/// since the block maxima need registers beside them.
+fn tile_for(lanes: usize, cin: usize, channels: usize, pw: usize, width: usize) -> Tile {
     let nv = if channels > lanes { 2 } else { 1 };
     let blocks = match (lanes, nv, pw) {
         (8 | 16, _, 1 | 2 | 4) => Some(lanes / (nv * pw)),
         _ => None,
     };
-    let cols = if lanes == 16 { 16 } else { 12 } / nv;
+    let accumulators: &[usize] = if lanes == 16 { &[24, 16, 12] } else { &[12] };
+    let computed = |cols: usize| width.div_ceil(cols) * cols;
+    let cols = accumulators
+        .iter()
+        .map(|a| a / nv)
+        .reduce(|best, cols| if computed(cols) < computed(best) { cols } else { best })
+        .unwrap_or(12 / nv);
     match blocks {
         Some(pb) if cin <= FEW_INPUTS => Tile::Blocks { nv, pb, pw },
         _ => Tile::Columns { nv, cols, channels_last: cin > PLANAR_INPUTS },
@@ -116,7 +128,8 @@ impl FmaConv {
         if shape.kernel != (3, 3) {
             return None;
         }
-        let tile = tile_for(lanes, shape.input_channels, bias.len(), shape.pool.1);
+        let (_, ow) = shape.output()?;
+        let tile = tile_for(lanes, shape.input_channels, bias.len(), shape.pool.1, ow * shape.pool.1);
         Some(Self::with_tile(lanes, tile, shape, weights, bias))
     }
 
@@ -264,6 +277,8 @@ impl WithSimd for Job<'_> {
             Tile::Columns { nv: 1, cols: 12, channels_last } => self.columns::<S, 1, 12>(simd, channels_last),
             Tile::Columns { nv: 2, cols: 8, channels_last } => self.columns::<S, 2, 8>(simd, channels_last),
             Tile::Columns { nv: 1, cols: 16, channels_last } => self.columns::<S, 1, 16>(simd, channels_last),
+            Tile::Columns { nv: 2, cols: 12, channels_last } => self.columns::<S, 2, 12>(simd, channels_last),
+            Tile::Columns { nv: 1, cols: 24, channels_last } => self.columns::<S, 1, 24>(simd, channels_last),
             // tile_for returns only the shapes above.
             _ => debug_assert!(false, "a tile shape without a kernel"),
         }
@@ -525,7 +540,7 @@ mod tests {
             .into_iter()
             .chain([(2, 2, 4), (2, 4, 2), (2, 8, 1), (1, 4, 4), (1, 8, 2), (1, 16, 1)])
             .map(|(nv, pb, pw)| Tile::Blocks { nv, pb, pw });
-        let shapes = [(2, 6), (1, 12), (2, 8), (1, 16)];
+        let shapes = [(2, 6), (1, 12), (2, 8), (1, 16), (2, 12), (1, 24)];
         let columns = shapes.into_iter().map(|(nv, cols)| Tile::Columns { nv, cols, channels_last: false });
         let cells = shapes.into_iter().map(|(nv, cols)| Tile::Columns { nv, cols, channels_last: true });
         let value = |i: usize, seed: usize| ((((i + seed) * 7919) % 211) as f32 - 105.0) / 50.0;
@@ -602,8 +617,11 @@ mod tests {
             for channels in [1, 8, 9, 16, 17, 64] {
                 let nv = if channels > lanes { 2 } else { 1 };
                 for pw in 1..=5 {
-                    for cin in [1, FEW_INPUTS, FEW_INPUTS + 1, PLANAR_INPUTS, PLANAR_INPUTS + 1, 64] {
-                        match tile_for(lanes, cin, channels, pw) {
+                    for (cin, width) in [1, FEW_INPUTS, FEW_INPUTS + 1, PLANAR_INPUTS, PLANAR_INPUTS + 1, 64]
+                        .into_iter()
+                        .flat_map(|cin| [1, 4, 12, 16, 30, 32, 48, 128, 192].map(|width| (cin, width)))
+                    {
+                        match tile_for(lanes, cin, channels, pw, width) {
                             Tile::Blocks { nv: n, pb, pw: p } => {
                                 assert!(cin <= FEW_INPUTS && [1, 2, 4].contains(&pw));
                                 assert_eq!((n, p), (nv, pw));
@@ -618,6 +636,21 @@ mod tests {
                                 // weights and one broadcast still fit beside them.
                                 assert!(nv * cols >= 10, "{nv}×{cols}");
                                 assert!(nv * cols + nv < registers, "{nv}×{cols}");
+                                // AVX2 has room for one shape only; AVX-512 takes the one
+                                // that computes the fewest columns past the row's end, worked
+                                // out by hand for nv = 2 (tiles of 12, 8 or 6 columns) and
+                                // nv = 1 (24, 16 or 12), ties to the larger.
+                                let want = match (lanes, nv, width) {
+                                    (8, _, _) => 12 / nv,
+                                    (16, 2, 1 | 4 | 30) => 6,
+                                    (16, 2, 16 | 32 | 128) => 8,
+                                    (16, 2, 12 | 48 | 192) => 12,
+                                    (16, 1, 1 | 4 | 12) => 12,
+                                    (16, 1, 16 | 30 | 32 | 128) => 16,
+                                    (16, 1, 48 | 192) => 24,
+                                    _ => unreachable!("{width} columns"),
+                                };
+                                assert_eq!(cols, want, "{lanes} lanes, {nv} vectors, {width} columns");
                             }
                         }
                     }
