@@ -131,6 +131,47 @@ def walk(n, dim, seed):
     return out
 
 
+# faiss picks its build (generic, AVX2, AVX-512) at import from the CPU's flags, and that is not
+# always its fastest: on a Zen 5 EPYC faiss-cpu 1.12.0's AVX-512 build ran SQ8 over 100k × 248
+# in 32.7 ms per query, its AVX2 build in 2.9. The peer is faiss at its best, so each build this
+# CPU can run is timed on a small SQ8 scan in a process of its own, and the fastest is imported.
+FAISS_PROBE = """
+import time, numpy as np, faiss
+faiss.omp_set_num_threads(1)
+x = np.random.default_rng(0).standard_normal((20000, 248)).astype("float32")
+index = faiss.IndexScalarQuantizer(248, faiss.ScalarQuantizer.QT_8bit)
+index.train(x)
+index.add(x)
+best = 1e9
+for _ in range(20):
+    t = time.perf_counter()
+    index.search(x[:1], 10)
+    best = min(best, time.perf_counter() - t)
+print(best)
+"""
+
+
+def pick_faiss_build():
+    """Sets FAISS_OPT_LEVEL to the fastest faiss build this CPU runs; returns its name, or None."""
+    if "FAISS_OPT_LEVEL" in os.environ:
+        return os.environ["FAISS_OPT_LEVEL"]
+    try:
+        sets = subprocess.run([sys.executable, "-c", "import faiss.loader as l; print(' '.join(l.supported_instruction_sets()))"],
+                              check=True, capture_output=True, text=True).stdout.split()
+        # As faiss's loader reads them: any AVX512* flag means its AVX-512 build runs.
+        builds = [b for b in ("AVX512", "AVX2") if any(x.upper().startswith(b) for x in sets)] + ["generic"]
+        times = {}
+        for build in builds:
+            env = dict(os.environ, FAISS_OPT_LEVEL=build)
+            out = subprocess.run([sys.executable, "-c", FAISS_PROBE], env=env, check=True, capture_output=True, text=True)
+            times[build] = float(out.stdout.split()[-1])
+    except (OSError, subprocess.CalledProcessError, ValueError, IndexError):
+        return None
+    best = min(times, key=times.get)
+    os.environ["FAISS_OPT_LEVEL"] = best
+    return best
+
+
 def faiss_rows(n, dim, runs, which):
     """faiss's stores named in `which` ("exact", "compact"), as the Rust rows have them."""
     import faiss
@@ -227,6 +268,7 @@ def main():
             rows.append(("encoder", f"{path.stem}, batch 1", ours, peer_name, peer))
 
     # Map.
+    faiss_build = pick_faiss_build()
     try:
         import faiss  # noqa: F401
         have_faiss = np is not None
@@ -249,7 +291,8 @@ def main():
         lo, hi = (float(x) for x in r["spread"].split("–"))
         ours = f"{fmt(r['median'], lo, hi)} per query, {r['gbs']} GB/s"
         peer = peers.get((r["entries"], r["store"], r["batch"]))
-        rows.append(("map", what, ours, f"faiss {peer[0]}" if peer else "faiss",
+        build = f", {faiss_build} build" if faiss_build else ""
+        rows.append(("map", what, ours, f"faiss {peer[0]}{build}" if peer else "faiss",
                      f"{fmt(*peer[1])} per query" if peer else "not installed"))
 
     pf = p["pipeline_fps"]
