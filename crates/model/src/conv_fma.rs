@@ -14,14 +14,14 @@
 //!
 //! - **Columns**, for layers with more than 8 inputs: 12 accumulators with AVX2 (12, 16 or 24
 //!   with AVX-512, whichever fits the row best) in a flat loop over the taps, as a GEMM kernel
-//!   runs. 12, not 8, because on Zen 2
-//!   an FMA takes 5 cycles and two issue per cycle, so 8 chains leave a fifth of the units idle
-//!   (the paper encoder's blocks 2–4 went 20.0 → 18.6 ms there). Each row's maxima go to a row
-//!   buffer in L1, pooled across after: any pool width. Up to 16 inputs the tile reads channel
-//!   planes; past that it reads the input copied channels last (each column's channels side by
-//!   side). A tile's input is then 3 runs of `(cols + 2)·cin` values, where over channel planes
-//!   it is `3·cin` short pieces, one per plane and row, scattered over the whole input; the
-//!   paper encoder's 64 → 128 block went 10.9 → 9.4 ms, copy into the new layout included.
+//!   runs. 12, not 8, because on Zen 2 an FMA takes 5 cycles and two issue per cycle, so 8
+//!   chains leave a fifth of the units idle (the paper encoder's blocks 2–4 went 20.0 → 18.6 ms
+//!   there). Each row's maxima go to a row buffer in L1, pooled across after: any pool width.
+//!   Up to 16 inputs the tile reads channel planes; past that it reads the input copied
+//!   channels last (each column's channels side by side). A tile's input is then 3 runs of
+//!   `(cols + 2)·cin` values, where over channel planes it is `3·cin` short pieces, one per
+//!   plane and row, scattered over the whole input; the paper encoder's 64 → 128 block went
+//!   10.9 → 9.4 ms, copy into the new layout included.
 //! - **Blocks**, for the first layer (few inputs, so few taps per tile): whole pool blocks along
 //!   a row, their rows folded in registers (8 accumulators, 16 with AVX-512), no row buffer.
 //!
