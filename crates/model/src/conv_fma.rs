@@ -97,11 +97,8 @@ fn tile_for(lanes: usize, cin: usize, channels: usize, pw: usize, width: usize) 
     };
     let accumulators: &[usize] = if lanes == 16 { &[24, 16, 12] } else { &[12] };
     let computed = |cols: usize| width.div_ceil(cols) * cols;
-    let cols = accumulators
-        .iter()
-        .map(|a| a / nv)
-        .reduce(|best, cols| if computed(cols) < computed(best) { cols } else { best })
-        .unwrap_or(12 / nv);
+    // Largest first: on a tie `min_by_key` keeps the first.
+    let cols = accumulators.iter().map(|a| a / nv).min_by_key(|&cols| computed(cols)).unwrap_or(12 / nv);
     match blocks {
         Some(pb) if cin <= FEW_INPUTS => Tile::Blocks { nv, pb, pw },
         _ => Tile::Columns { nv, cols, channels_last: cin > PLANAR_INPUTS },
