@@ -45,6 +45,14 @@ const MR: usize = 4;
 /// Conv columns per tile: 8 accumulators. With the tap row's weight vectors and the broadcast
 /// inputs in flight that is 14 live vectors, inside the 15 that V8 allocates on x86-64; 12
 /// columns spill there (the paper encoder 2.6× slower in node's V8 14.6).
+///
+/// Even 8 spill some: V8's optimising compiler puts all the loads of a loop body first, so one
+/// step's 3 weight vectors and 10 broadcasts are live beside the accumulators, and up to 4 of
+/// those are stored and reloaded every step. Variants that load more per step ran slower in
+/// chromium 156 (Zen 5 EPYC, paper encoder): two input channels per step 1.22×, the broadcasts
+/// by shuffle from 3 vector loads 1.43×. The input copied channels last, or in blocks of 4
+/// channels, read one channel per step, ran level with these planes: the layout does not limit
+/// this kernel, V8's registers do.
 const NR: usize = 8;
 
 /// The geometry of a conv (stride 1, no dilation, one group) followed by a block max-pool.
