@@ -47,12 +47,13 @@ const MR: usize = 4;
 /// columns spill there (the paper encoder 2.6× slower in node's V8 14.6).
 ///
 /// Even 8 spill some: V8's optimising compiler puts all the loads of a loop body first, so one
-/// step's 3 weight vectors and 10 broadcasts are live beside the accumulators, and up to 4 of
-/// those are stored and reloaded every step. Variants that load more per step ran slower in
-/// chromium 156 (Zen 5 EPYC, paper encoder): two input channels per step 1.22×, the broadcasts
-/// by shuffle from 3 vector loads 1.43×. The input copied channels last, or in blocks of 4
-/// channels, read one channel per step, ran level with these planes: the layout does not limit
-/// this kernel, V8's registers do.
+/// step's 3 weight vectors and 10 broadcasts are live beside the 8 accumulators, and 4 of the
+/// accumulators are stored and reloaded every step. In chromium 156 on a Zen 5 EPYC (paper
+/// encoder) every other step measured was slower: two input channels per step (twice the loads)
+/// 1.22×; the broadcasts by shuffle from 3 vector loads (fewer loads, 10 shuffles beside the 24
+/// multiply-adds, 3 accumulators still spilled) 1.43×. The input copied channels last, or in
+/// blocks of 4 channels, with one channel per step, ran level with these planes: the layout does
+/// not limit this kernel, V8's registers do.
 const NR: usize = 8;
 
 /// The geometry of a conv (stride 1, no dilation, one group) followed by a block max-pool.
