@@ -42,18 +42,18 @@ pub const FUSED_INPUT_CHANNELS: Option<usize> = if cfg!(target_arch = "wasm32") 
 
 /// Output channels per tile: one 4-lane vector, so a tap's weights for the tile are one load.
 const MR: usize = 4;
-/// Conv columns per tile: 8 accumulators. With the tap row's weight vectors and the broadcast
-/// inputs in flight that is 14 live vectors, inside the 15 that V8 allocates on x86-64; 12
-/// columns spill there (the paper encoder 2.6× slower in node's V8 14.6).
+/// Conv columns per tile: 8 accumulators, which with a step's 3 weight vectors and the
+/// broadcast in use would fit the 15 vector registers that V8 allocates on x86-64; 12 columns
+/// spill there (the paper encoder 2.6× slower in node's V8 14.6).
 ///
-/// Even 8 spill some: V8's optimising compiler puts all the loads of a loop body first, so one
-/// step's 3 weight vectors and 10 broadcasts are live beside the 8 accumulators, and 4 of the
-/// accumulators are stored and reloaded every step. In chromium 156 on a Zen 5 EPYC (paper
-/// encoder) every other step measured was slower: two input channels per step (twice the loads)
-/// 1.22×; the broadcasts by shuffle from 3 vector loads (fewer loads, 10 shuffles beside the 24
-/// multiply-adds, 3 accumulators still spilled) 1.43×. The input copied channels last, or in
-/// blocks of 4 channels, with one channel per step, ran level with these planes: the layout does
-/// not limit this kernel, V8's registers do.
+/// Even 8 spill some. In the code node 20's V8 compiles from this loop, one step (input
+/// channel, kernel row) has all its loads first, so its 3 weight vectors and 10 broadcasts are
+/// live beside the accumulators, and 4 accumulators are stored and reloaded every step. In
+/// chromium 156 on a Zen 5 EPYC (paper encoder) every other step measured was slower: two input
+/// channels per step (twice the loads) 1.22×; the broadcasts by shuffle from 3 vector loads
+/// (fewer loads, 10 shuffles beside the 24 multiply-adds, 3 accumulators still spilled) 1.43×.
+/// The input copied channels last, or in blocks of 4 channels, with one channel per step, ran
+/// level with these planes: the layout does not limit this kernel, V8's registers do.
 const NR: usize = 8;
 
 /// The geometry of a conv (stride 1, no dilation, one group) followed by a block max-pool.
