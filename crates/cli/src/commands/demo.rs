@@ -23,7 +23,8 @@ pub const DEMO_SEED: u64 = 7;
 /// Arguments of `mmplace demo`.
 #[derive(Debug, Args)]
 pub struct DemoArgs {
-    /// Where the simulated dataset lives (made once, reused) [default: ~/.cache/mmplace/data/demo-mini].
+    /// Where the simulated dataset lives (made once, reused) [default: $MMPLACE_DATA/demo-mini, else
+    /// ${XDG_CACHE_HOME:-~/.cache}/mmplace/data/demo-mini].
     #[arg(long)]
     data: Option<PathBuf>,
     /// Where results and pictures go.
@@ -41,11 +42,19 @@ pub struct DemoArgs {
 }
 
 fn default_data() -> PathBuf {
-    let base = std::env::var_os("MMPLACE_DATA")
-        .map(PathBuf::from)
-        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".cache/mmplace/data")))
-        .unwrap_or_else(|| PathBuf::from(".mmplace-data"));
-    base.join("demo-mini")
+    let var = |name| std::env::var_os(name).filter(|v| !v.is_empty()).map(PathBuf::from);
+    data_root(var("MMPLACE_DATA"), var("XDG_CACHE_HOME"), var("HOME")).join("demo-mini")
+}
+
+/// Where simulated datasets live: `$MMPLACE_DATA`, else `mmplace/data` under the same cache
+/// root as the scripts' builds and tools (`${XDG_CACHE_HOME:-$HOME/.cache}`), so a run with
+/// another `XDG_CACHE_HOME` starts from nothing. A relative `XDG_CACHE_HOME` is ignored, as
+/// the XDG base directory rules say.
+fn data_root(mmplace_data: Option<PathBuf>, xdg_cache: Option<PathBuf>, home: Option<PathBuf>) -> PathBuf {
+    mmplace_data
+        .or_else(|| xdg_cache.filter(|p| p.is_absolute()).map(|p| p.join("mmplace/data")))
+        .or_else(|| home.map(|h| h.join(".cache/mmplace/data")))
+        .unwrap_or_else(|| PathBuf::from(".mmplace-data"))
 }
 
 /// Run `mmplace demo`.
@@ -184,4 +193,23 @@ pub fn run(args: DemoArgs) -> Result<()> {
         anyhow::bail!("mean recall@1 {mean:.3} is below --min-mean-recall {min}");
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn root(data: Option<&str>, xdg: Option<&str>, home: Option<&str>) -> PathBuf {
+        data_root(data.map(PathBuf::from), xdg.map(PathBuf::from), home.map(PathBuf::from))
+    }
+
+    #[test]
+    fn the_data_root_follows_mmplace_data_then_the_xdg_cache_then_home() {
+        assert_eq!(root(Some("/d"), Some("/x"), Some("/h")), PathBuf::from("/d"));
+        assert_eq!(root(None, Some("/x"), Some("/h")), PathBuf::from("/x/mmplace/data"));
+        assert_eq!(root(None, None, Some("/h")), PathBuf::from("/h/.cache/mmplace/data"));
+        // A relative XDG_CACHE_HOME is not a cache root (XDG base directory rules).
+        assert_eq!(root(None, Some("x"), Some("/h")), PathBuf::from("/h/.cache/mmplace/data"));
+        assert_eq!(root(None, None, None), PathBuf::from(".mmplace-data"));
+    }
 }
