@@ -9,7 +9,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh >&2
 source scripts/env.sh
-venv="${XDG_CACHE_HOME:-$HOME/.cache}/mmplace/tools/bench-py"
+venv="$MMPLACE_CACHE/tools/bench-py"
 want="numpy==2.2.6 onnxruntime==1.23.2 faiss-cpu==1.12.0"
 if [ "$(cat "$venv/.pins" 2>/dev/null)" != "$want" ]; then
   python3 -c 'import ensurepip' 2>/dev/null || { echo "python3-venv is missing (apt-get install python3-venv)" >&2; exit 1; }

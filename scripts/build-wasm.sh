@@ -18,7 +18,7 @@ while [ $# -gt 0 ]; do
     *) echo "build-wasm: unknown argument $1 (use --out DIR, --test-hooks)" >&2; exit 2 ;;
   esac
 done
-tools="${XDG_CACHE_HOME:-$HOME/.cache}/mmplace/tools"
+tools="$MMPLACE_CACHE/tools"
 bindgen="$tools/bin/wasm-bindgen"
 wasm_opt=tests/browser/node_modules/.bin/wasm-opt
 want=$(awk '/^name = "wasm-bindgen"$/ { getline; gsub(/version = |"/, ""); print; exit }' Cargo.lock)

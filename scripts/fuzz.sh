@@ -6,7 +6,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 source scripts/env.sh
 seconds=${1:-60}
-tools="${XDG_CACHE_HOME:-$HOME/.cache}/mmplace/tools"
+tools="$MMPLACE_CACHE/tools"
 if ! "$tools/bin/cargo-fuzz" --version 2>/dev/null | grep -q "0.13.2"; then
   cargo install cargo-fuzz --version 0.13.2 --locked --root "$tools"
 fi

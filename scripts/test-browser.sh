@@ -9,7 +9,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 source scripts/env.sh
-tools="${XDG_CACHE_HOME:-$HOME/.cache}/mmplace/tools"
+tools="$MMPLACE_CACHE/tools"
 cli=${1:-$CARGO_TARGET_DIR/debug/mmplace}
 [ -x "$cli" ] || { echo "test-browser: no CLI at $cli (build it first: cargo test --workspace)" >&2; exit 1; }
 CHROMEDRIVER=${CHROMEDRIVER:-$(command -v chromedriver || true)}

@@ -13,7 +13,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 source scripts/env.sh
-DATA="${MMPLACE_DATA:-${XDG_CACHE_HOME:-$HOME/.cache}/mmplace/data}"
+DATA="${MMPLACE_DATA:-$MMPLACE_CACHE/data}"
 cargo build --release --locked -p mmplace-cli
 MMPLACE="$CARGO_TARGET_DIR/release/mmplace"
 "$MMPLACE" dataset --preset standard --seed 2024 --sequences 0 --out "$DATA/standard"
